@@ -1,0 +1,253 @@
+# traad — header-only C++20 library for differentiable microscopic traffic simulation.
+#
+# Targets for consumers
+#   traad::traad   INTERFACE: include/, C++20, Eigen3::Eigen.
+#   traad::cvodes  INTERFACE: traad::traad + SUNDIALS CVODES (only when TRAAD_WITH_CVODES).
+#
+# Options (defaults in brackets)
+#   TRAAD_BUILD_TESTS      [top level]  doctest executables tests/<family>/ + consumer tests
+#   TRAAD_BUILD_EXAMPLES   [top level]  examples/*.cpp, each with a CTest smoke test (--smoke)
+#   TRAAD_BUILD_BENCHMARKS [OFF]        bench/*.cpp against Google Benchmark
+#   TRAAD_WITH_CVODES      [ON if SUNDIALS is found]  define traad::cvodes
+#   TRAAD_SANITIZE         [OFF]        ASan + UBSan on tests and examples
+#   TRAAD_NATIVE           [OFF]        -march=native on benchmarks only
+#   TRAAD_WERROR           [top level]  -Werror on project-built targets
+#   TRAAD_TEST_DISCOVERY   [OFF]        one CTest entry per doctest case instead of per executable
+#   TRAAD_INSTALL          [top level]  install rules and package config
+#   TRAAD_USE_CCACHE       [ON]         ccache as compiler launcher when found (top level only)
+#
+# Warnings, sanitizers and -march=native go through private helper targets; nothing of that
+# reaches a consumer of traad::traad.
+cmake_minimum_required(VERSION 3.21)
+
+project(traad
+  VERSION 0.1.0
+  DESCRIPTION "Header-only C++20 library for differentiable microscopic traffic simulation"
+  LANGUAGES CXX)
+
+include(GNUInstallDirs)
+
+# ---------------------------------------------------------------------------------------------
+# Options
+# ---------------------------------------------------------------------------------------------
+option(TRAAD_BUILD_TESTS "Build the traad tests" ${PROJECT_IS_TOP_LEVEL})
+option(TRAAD_BUILD_EXAMPLES "Build the traad examples (and their smoke tests)" ${PROJECT_IS_TOP_LEVEL})
+option(TRAAD_BUILD_BENCHMARKS "Build the traad benchmarks (needs Google Benchmark)" OFF)
+option(TRAAD_SANITIZE "Build tests and examples with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(TRAAD_NATIVE "Compile benchmarks with -march=native" OFF)
+option(TRAAD_WERROR "Treat warnings as errors in traad's own tests, examples and benchmarks" ${PROJECT_IS_TOP_LEVEL})
+option(TRAAD_TEST_DISCOVERY "Register every doctest test case as its own CTest test" OFF)
+option(TRAAD_INSTALL "Generate install rules and the traad package config" ${PROJECT_IS_TOP_LEVEL})
+option(TRAAD_USE_CCACHE "Use ccache as compiler launcher when it is found" ON)
+
+if(PROJECT_IS_TOP_LEVEL)
+  if(TRAAD_USE_CCACHE AND NOT DEFINED CMAKE_CXX_COMPILER_LAUNCHER)
+    find_program(TRAAD_CCACHE_PROGRAM ccache)
+    mark_as_advanced(TRAAD_CCACHE_PROGRAM)
+    if(TRAAD_CCACHE_PROGRAM)
+      set(CMAKE_CXX_COMPILER_LAUNCHER "${TRAAD_CCACHE_PROGRAM}")
+    endif()
+  endif()
+  # traad's own targets build as standard C++20 (-std=c++20, not gnu++20); consumers choose.
+  if(NOT DEFINED CMAKE_CXX_EXTENSIONS)
+    set(CMAKE_CXX_EXTENSIONS OFF)
+  endif()
+  if(NOT DEFINED CMAKE_EXPORT_COMPILE_COMMANDS)
+    set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+  endif()
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# traad::traad
+# ---------------------------------------------------------------------------------------------
+if(NOT TARGET Eigen3::Eigen)
+  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+endif()
+
+add_library(traad INTERFACE)
+add_library(traad::traad ALIAS traad)
+set_target_properties(traad PROPERTIES EXPORT_NAME traad)
+target_compile_features(traad INTERFACE cxx_std_20)
+target_include_directories(traad INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(traad INTERFACE Eigen3::Eigen)
+
+# ---------------------------------------------------------------------------------------------
+# traad::cvodes (SUNDIALS CVODES; Debian's 6.4.1 provides SUNDIALS::cvodes and
+# SUNDIALS::nvecserial — libsundials_cvodes already contains the dense/band solvers)
+# ---------------------------------------------------------------------------------------------
+if(NOT DEFINED TRAAD_WITH_CVODES OR TRAAD_WITH_CVODES)
+  if(NOT TARGET SUNDIALS::cvodes)
+    find_package(SUNDIALS CONFIG QUIET)
+  endif()
+endif()
+set(_traad_have_sundials OFF)
+if(TARGET SUNDIALS::cvodes AND TARGET SUNDIALS::nvecserial)
+  set(_traad_have_sundials ON)
+endif()
+option(TRAAD_WITH_CVODES "Provide traad::cvodes (needs SUNDIALS CVODES)" ${_traad_have_sundials})
+
+if(TRAAD_WITH_CVODES)
+  if(NOT _traad_have_sundials)
+    message(FATAL_ERROR
+      "traad: TRAAD_WITH_CVODES is ON but SUNDIALS (targets SUNDIALS::cvodes and "
+      "SUNDIALS::nvecserial) was not found. Install libsundials-dev, point SUNDIALS_DIR at "
+      "its cmake config, or configure with -DTRAAD_WITH_CVODES=OFF.")
+  endif()
+  add_library(traad_cvodes INTERFACE)
+  add_library(traad::cvodes ALIAS traad_cvodes)
+  set_target_properties(traad_cvodes PROPERTIES EXPORT_NAME cvodes)
+  target_link_libraries(traad_cvodes INTERFACE traad SUNDIALS::cvodes SUNDIALS::nvecserial)
+  if(DEFINED SUNDIALS_VERSION)
+    message(STATUS "traad: traad::cvodes enabled (SUNDIALS ${SUNDIALS_VERSION})")
+  endif()
+else()
+  message(STATUS "traad: traad::cvodes disabled (SUNDIALS not found or TRAAD_WITH_CVODES=OFF)")
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# Private helper targets for what traad builds itself (never installed or exported)
+# ---------------------------------------------------------------------------------------------
+if(TRAAD_BUILD_TESTS OR TRAAD_BUILD_EXAMPLES OR TRAAD_BUILD_BENCHMARKS)
+  add_library(traad_project_warnings INTERFACE)
+  target_compile_options(traad_project_warnings INTERFACE
+    $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:-Wall -Wextra -Wpedantic>
+    $<$<AND:$<CXX_COMPILER_ID:GNU,Clang,AppleClang>,$<BOOL:${TRAAD_WERROR}>>:-Werror>
+    $<$<CXX_COMPILER_ID:MSVC>:/W4 /permissive->
+    $<$<AND:$<CXX_COMPILER_ID:MSVC>,$<BOOL:${TRAAD_WERROR}>>:/WX>)
+
+  add_library(traad_project_sanitize INTERFACE)
+  if(TRAAD_SANITIZE)
+    set(_traad_sanitize_flags
+      -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+    target_compile_options(traad_project_sanitize INTERFACE ${_traad_sanitize_flags})
+    target_link_options(traad_project_sanitize INTERFACE ${_traad_sanitize_flags})
+    # Environment for every sanitized test (CTest ENVIRONMENT list).
+    set(TRAAD_SANITIZE_TEST_ENV
+      "ASAN_OPTIONS=abort_on_error=0:detect_stack_use_after_return=1:strict_init_order=1"
+      "UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+  endif()
+
+  add_library(traad_project_native INTERFACE)
+  if(TRAAD_NATIVE)
+    target_compile_options(traad_project_native INTERFACE
+      $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:-march=native>)
+  endif()
+endif()
+
+if(TRAAD_BUILD_TESTS OR TRAAD_BUILD_EXAMPLES)
+  enable_testing()
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# Tests (tests/CMakeLists.txt)
+# ---------------------------------------------------------------------------------------------
+if(TRAAD_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# Examples: examples/<name>.cpp -> executable <name> in <build>/examples/, plus the CTest
+# smoke test example_<name> (runs `<name> --smoke` in a fresh scratch directory).
+# Names containing "sensitivity" or "cvodes" link traad::cvodes (skipped without it).
+# ---------------------------------------------------------------------------------------------
+if(TRAAD_BUILD_EXAMPLES)
+  file(GLOB _traad_example_sources CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/examples/*.cpp")
+  foreach(_src IN LISTS _traad_example_sources)
+    get_filename_component(_name "${_src}" NAME_WE)
+    set(_libs traad::traad)
+    if(_name MATCHES "sensitivity|cvodes")
+      if(NOT TARGET traad::cvodes)
+        message(STATUS "traad: skipping example ${_name} (needs traad::cvodes)")
+        continue()
+      endif()
+      set(_libs traad::cvodes)
+    endif()
+    add_executable(${_name} "${_src}")
+    target_link_libraries(${_name} PRIVATE ${_libs} traad_project_warnings traad_project_sanitize)
+    set_target_properties(${_name} PROPERTIES
+      RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/examples")
+    add_test(NAME example_${_name}
+      COMMAND "${CMAKE_COMMAND}"
+        "-DEXECUTABLE=$<TARGET_FILE:${_name}>"
+        "-DWORK_DIR=${PROJECT_BINARY_DIR}/examples/smoke/${_name}"
+        -P "${PROJECT_SOURCE_DIR}/cmake/run_example_smoke.cmake")
+    set_tests_properties(example_${_name} PROPERTIES LABELS example TIMEOUT 600)
+    if(TRAAD_SANITIZE)
+      set_tests_properties(example_${_name} PROPERTIES ENVIRONMENT "${TRAAD_SANITIZE_TEST_ENV}")
+    endif()
+  endforeach()
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# Benchmarks: bench/<name>.cpp -> target bench_<name>, program <build>/bench/<name>.
+# ---------------------------------------------------------------------------------------------
+if(TRAAD_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED CONFIG)
+  file(GLOB _traad_bench_sources CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/bench/*.cpp")
+  foreach(_src IN LISTS _traad_bench_sources)
+    get_filename_component(_name "${_src}" NAME_WE)
+    string(REGEX REPLACE "^bench_" "" _stem "${_name}")
+    set(_target bench_${_stem})
+    set(_libs traad::traad)
+    if(_name MATCHES "sensitivity|cvodes")
+      if(NOT TARGET traad::cvodes)
+        message(STATUS "traad: skipping benchmark ${_name} (needs traad::cvodes)")
+        continue()
+      endif()
+      set(_libs traad::cvodes)
+    endif()
+    add_executable(${_target} "${_src}")
+    target_link_libraries(${_target} PRIVATE
+      ${_libs} benchmark::benchmark traad_project_warnings traad_project_native)
+    set_target_properties(${_target} PROPERTIES
+      OUTPUT_NAME "${_name}"
+      RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bench")
+  endforeach()
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# Install and package config: find_package(traad [COMPONENTS cvodes])
+# ---------------------------------------------------------------------------------------------
+if(TRAAD_INSTALL)
+  include(CMakePackageConfigHelpers)
+  set(TRAAD_INSTALL_CMAKEDIR "${CMAKE_INSTALL_DATADIR}/cmake/traad"
+    CACHE STRING "Where traadConfig.cmake is installed, relative to the prefix")
+  mark_as_advanced(TRAAD_INSTALL_CMAKEDIR)
+
+  install(DIRECTORY "${PROJECT_SOURCE_DIR}/include/"
+    DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}"
+    FILES_MATCHING PATTERN "*.hpp" PATTERN "*.h" PATTERN "*.ipp" PATTERN "*.inl")
+
+  install(TARGETS traad EXPORT traadTargets)
+  install(EXPORT traadTargets
+    NAMESPACE traad::
+    FILE traadTargets.cmake
+    DESTINATION "${TRAAD_INSTALL_CMAKEDIR}")
+
+  set(TRAAD_CVODES_INSTALLED OFF)
+  if(TARGET traad_cvodes)
+    set(TRAAD_CVODES_INSTALLED ON)
+    install(TARGETS traad_cvodes EXPORT traadCvodesTargets)
+    install(EXPORT traadCvodesTargets
+      NAMESPACE traad::
+      FILE traadCvodesTargets.cmake
+      DESTINATION "${TRAAD_INSTALL_CMAKEDIR}")
+  endif()
+
+  configure_package_config_file(
+    "${PROJECT_SOURCE_DIR}/cmake/traadConfig.cmake.in"
+    "${PROJECT_BINARY_DIR}/traadConfig.cmake"
+    INSTALL_DESTINATION "${TRAAD_INSTALL_CMAKEDIR}"
+    NO_SET_AND_CHECK_MACRO)
+  write_basic_package_version_file(
+    "${PROJECT_BINARY_DIR}/traadConfigVersion.cmake"
+    VERSION ${PROJECT_VERSION}
+    COMPATIBILITY SameMajorVersion
+    ARCH_INDEPENDENT)
+  install(FILES
+    "${PROJECT_BINARY_DIR}/traadConfig.cmake"
+    "${PROJECT_BINARY_DIR}/traadConfigVersion.cmake"
+    DESTINATION "${TRAAD_INSTALL_CMAKEDIR}")
+endif()

@@ -1,0 +1,76 @@
+# traad — thin front door over CMake + Ninja.
+#
+#   make demo            deps, Release build, run the ring_waves example from the repo root (-> out/)
+#   make test            deps, Release (-O2, assertions on) build of everything, ctest
+#   make test-sanitize   deps, Debug -O1 build with ASan + UBSan, ctest
+#   make bench           deps, Release -march=native build of bench/, then bench/run.sh <build dir>
+#   make clean           remove the build trees
+#
+# Re-running any target is idempotent and incremental. Override on the command line, e.g.
+#   make test BUILD=build/other JOBS=4 CMAKE_ARGS='-DTRAAD_WITH_CVODES=OFF'
+
+BUILD          ?= build/release
+SANITIZE_BUILD ?= build/sanitize
+BENCH_BUILD    ?= build/bench
+GENERATOR      ?= Ninja
+JOBS           ?= 2
+CMAKE          ?= cmake
+CTEST          ?= ctest
+# Release flags for demo and test: -O2 without -DNDEBUG, so assert() and eigen_assert stay on.
+RELEASE_FLAGS  ?= -O2
+SANITIZE_FLAGS ?= -g -O1
+CMAKE_ARGS     ?=
+CTEST_ARGS     ?=
+DEMO           ?= ring_waves
+DEMO_ARGS      ?=
+
+.DEFAULT_GOAL := help
+.PHONY: help deps configure build demo test configure-sanitize test-sanitize configure-bench bench clean
+
+help:
+	@sed -n '3,8p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+
+deps:
+	./scripts/install-deps.sh
+
+configure: deps
+	$(CMAKE) -S . -B $(BUILD) -G $(GENERATOR) \
+	  -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="$(RELEASE_FLAGS)" $(CMAKE_ARGS)
+
+build: configure
+	$(CMAKE) --build $(BUILD) -j $(JOBS)
+
+demo: configure
+	$(CMAKE) --build $(BUILD) -j $(JOBS) --target $(DEMO)
+	mkdir -p out
+	$(abspath $(BUILD))/examples/$(DEMO) $(DEMO_ARGS)
+
+test: build
+	$(CTEST) --test-dir $(BUILD) --output-on-failure -j $(JOBS) $(CTEST_ARGS)
+
+configure-sanitize: deps
+	$(CMAKE) -S . -B $(SANITIZE_BUILD) -G $(GENERATOR) \
+	  -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="$(SANITIZE_FLAGS)" \
+	  -DTRAAD_SANITIZE=ON $(CMAKE_ARGS)
+
+test-sanitize: configure-sanitize
+	$(CMAKE) --build $(SANITIZE_BUILD) -j $(JOBS)
+	$(CTEST) --test-dir $(SANITIZE_BUILD) --output-on-failure -j $(JOBS) $(CTEST_ARGS)
+
+configure-bench: deps
+	$(CMAKE) -S . -B $(BENCH_BUILD) -G $(GENERATOR) -DCMAKE_BUILD_TYPE=Release \
+	  -DTRAAD_BUILD_BENCHMARKS=ON -DTRAAD_NATIVE=ON \
+	  -DTRAAD_BUILD_TESTS=OFF -DTRAAD_BUILD_EXAMPLES=OFF $(CMAKE_ARGS)
+
+bench: configure-bench
+	$(CMAKE) --build $(BENCH_BUILD) -j $(JOBS)
+	@if [ -f bench/run.sh ]; then \
+	  echo "bash bench/run.sh $(abspath $(BENCH_BUILD))"; \
+	  bash bench/run.sh $(abspath $(BENCH_BUILD)); \
+	else \
+	  echo "bench: no bench/run.sh yet; programs are in $(BENCH_BUILD)/bench/"; \
+	fi
+
+clean:
+	rm -rf $(BUILD) $(SANITIZE_BUILD) $(BENCH_BUILD)
+	-rmdir build 2>/dev/null || true

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Runs every benchmark program of a bench build, keeps their JSON under bench/results/ and
+# regenerates docs/benchmarks.md from it (bench/report.py). Called by `make bench`.
+#
+#   bench/run.sh <bench build dir>        BENCH_QUICK=1 for a short run (min time 0.05 s)
+set -euo pipefail
+build=${1:?usage: bench/run.sh <bench build dir>}
+here=$(cd "$(dirname "$0")" && pwd)
+results="$here/results"
+mkdir -p "$results"
+min_time=${BENCH_MIN_TIME:-0.3}
+[ "${BENCH_QUICK:-0}" = 1 ] && min_time=0.05
+
+lscpu | sed -n 's/^Model name: *//p' | head -1 > "$results/machine.txt"
+nproc >> "$results/machine.txt"
+
+for exe in "$build"/bench/*; do
+  [ -x "$exe" ] && [ -f "$exe" ] || continue
+  name=$(basename "$exe")
+  echo "== $name (min time ${min_time} s)"
+  "$exe" --benchmark_min_time="$min_time" --benchmark_out="$results/$name.json" --benchmark_out_format=json
+done
+/usr/bin/python3 "$here/report.py" "$results" "$here/../docs/benchmarks.md"

@@ -1,0 +1,60 @@
+#pragma once
+/// \file
+/// Small scalar helpers shared by models and integrators; each works for `double` and for
+/// `Dual` (and nested duals), so a model written with them differentiates exactly.
+
+#include <cmath>
+#include <type_traits>
+
+namespace traad::detail {
+
+/// x^N for a compile-time N >= 1, by repeated squaring (exact for duals: product rule per multiply).
+template <int N, class S>
+constexpr S ipow(const S& x) {
+    static_assert(N >= 1, "ipow<N> takes N >= 1");
+    if constexpr (N == 1) {
+        return x;
+    } else if constexpr (N % 2 == 0) {
+        const S h = ipow<N / 2>(x);
+        return h * h;
+    } else {
+        return ipow<N - 1>(x) * x;
+    }
+}
+
+/// x^n for a run-time n >= 1, by repeated squaring: x · x^(n−1) with x^(n−1) from its binary digits.
+template <class S>
+S ipow(const S& x, int n) {
+    S result = x;
+    S base = x;
+    for (int m = n - 1; m > 0; m >>= 1) {
+        if (m & 1) result = result * base;
+        if (m > 1) base = base * base;
+    }
+    return result;
+}
+
+/// The integer value of `delta` when it is a whole number in [1, 64], else 0.
+inline int integral_exponent(double delta) {
+    if (delta >= 1.0 && delta <= 64.0 && std::floor(delta) == delta) return static_cast<int>(delta);
+    return 0;
+}
+
+}  // namespace traad::detail
+
+namespace traad::detail {
+
+/// max(a, b) by value with the library's kink rule (ties take the first argument), for
+/// doubles and duals alike. Unlike std::max it returns a value, not a reference to one of
+/// two locals, which keeps hot loops vectorisable.
+template <class S>
+S max_of(const S& a, const S& b) {
+    if constexpr (std::is_arithmetic_v<S>) {
+        return b > a ? b : a;
+    } else {
+        using std::max;
+        return max(a, b);
+    }
+}
+
+}  // namespace traad::detail

@@ -1,0 +1,312 @@
+#pragma once
+/// \file
+/// Jacobian policies: four interchangeable ways to compute one step and its `StepJacobian`.
+///
+/// | policy             | how                                                          | cost per step     |
+/// |--------------------|--------------------------------------------------------------|-------------------|
+/// | `Analytic`         | the integrator's hand-derived blocks                         | O(N)              |
+/// | `Dual`             | duals through each vehicle's update, 4 local directions      | O(N)              |
+/// | `ColouredDual`     | duals through the whole step, vehicles coloured (4–6 dirs)   | O(N)              |
+/// | `DenseDual`        | duals through the whole step, all 2N directions (8 a pass)   | O(N²), a baseline |
+/// | `FiniteDifference` | coloured central differences through the whole step          | O(N), for checks  |
+///
+/// Every policy is called as `policy(model, road, integrator, in, t, out, J)` and fills the
+/// same `StepJacobian<double>` and the next state `out` (which may alias `in`). A policy
+/// object keeps its scratch buffers, so reusing one avoids allocation; a temporary works too.
+/// The integrator must be single-stage (its step touches only a vehicle and its leader).
+///
+/// `Dual` differentiates the integrator's per-vehicle update `vehicle_step(kernel, x, v,
+/// spacing, v_lead)` with the four directions (x_i, v_i, x_L, v_L), entering the spacing
+/// through the road contract ∂spacing/∂x_i = −1, ∂spacing/∂x_L = +1 (road/leaders.hpp); the
+/// loop runs over vehicles on plain arrays, so the compiler vectorises it across vehicles.
+/// `ColouredDual`, `DenseDual` and `FiniteDifference` treat the whole step — road included —
+/// as a black box of the state, which is what a generic AD tool does.
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <type_traits>
+#include <vector>
+
+#include "traad/autodiff/dual.hpp"
+#include "traad/core/config.hpp"
+#include "traad/core/errors.hpp"
+#include "traad/core/state.hpp"
+#include "traad/jacobian/colouring.hpp"
+#include "traad/jacobian/step_jacobian.hpp"
+#include "traad/road/leaders.hpp"
+
+namespace traad::jacobian {
+
+namespace detail {
+
+// Runs the step on seeded duals and copies the derivatives of the directions `slot(j)` (−1: not
+// seeded in this pass) into J. Direction 2·slot is the x-seed, 2·slot+1 the v-seed.
+template <int K, class Model, class Road, class Integrator, class Slot>
+void dual_pass(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
+               double t, TrafficState<traad::Dual<double, K>>& din, TrafficState<traad::Dual<double, K>>& dout,
+               Leaders<traad::Dual<double, K>>& dleaders, const std::vector<int>& leader, StepJacobian<double>& J,
+               Slot&& slot) {
+    using D = traad::Dual<double, K>;
+    const std::size_t n = in.size();
+    din.resize(n);
+    for (std::size_t j = 0; j < n; ++j) {
+        din.x[j] = D(in.x[j]);
+        din.v[j] = D(in.v[j]);
+        const int s = slot(j);
+        if (s >= 0) {
+            din.x[j].d[static_cast<std::size_t>(2 * s)] = 1.0;
+            din.v[j].d[static_cast<std::size_t>(2 * s + 1)] = 1.0;
+        }
+    }
+    integrator.advance(model, road, din, t, dout, dleaders);
+    for (std::size_t i = 0; i < n; ++i) {
+        const int s = slot(i);
+        if (s >= 0) {
+            J.xx[i] = dout.x[i].d[static_cast<std::size_t>(2 * s)];
+            J.xv[i] = dout.x[i].d[static_cast<std::size_t>(2 * s + 1)];
+            J.vx[i] = dout.v[i].d[static_cast<std::size_t>(2 * s)];
+            J.vv[i] = dout.v[i].d[static_cast<std::size_t>(2 * s + 1)];
+        }
+        const int l = leader[i];
+        if (l < 0 || static_cast<std::size_t>(l) == i) continue;
+        const int sl = slot(static_cast<std::size_t>(l));
+        if (sl >= 0) {
+            J.lxx[i] = dout.x[i].d[static_cast<std::size_t>(2 * sl)];
+            J.lxv[i] = dout.x[i].d[static_cast<std::size_t>(2 * sl + 1)];
+            J.lvx[i] = dout.v[i].d[static_cast<std::size_t>(2 * sl)];
+            J.lvv[i] = dout.v[i].d[static_cast<std::size_t>(2 * sl + 1)];
+        }
+    }
+}
+
+// Sizes J, copies the leader indices and zeroes the leader blocks that no pass writes.
+inline void prepare(StepJacobian<double>& J, const std::vector<int>& leader) {
+    const std::size_t n = leader.size();
+    J.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        J.leader[i] = leader[i];
+        if (leader[i] < 0 || static_cast<std::size_t>(leader[i]) == i) J.lxx[i] = J.lxv[i] = J.lvx[i] = J.lvv[i] = 0.0;
+    }
+}
+
+template <int K>
+struct DualBuffers {
+    TrafficState<traad::Dual<double, K>> in, out;
+    Leaders<traad::Dual<double, K>> leaders;
+};
+
+}  // namespace detail
+
+/// Hand-derived blocks from the integrator (`advance_with_jacobian`).
+class Analytic {
+public:
+    template <class Model, class Road, class Integrator>
+    void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
+                    double t, TrafficState<double>& out, StepJacobian<double>& J) {
+        integrator.advance_with_jacobian(model, road, in, t, out, leaders_, J);
+    }
+
+private:
+    Leaders<double> leaders_;
+};
+
+/// Forward-mode duals through each vehicle's update with the four local directions
+/// (x_i, v_i, x_L, v_L): row block i of J is exactly the derivative of that update.
+class Dual {
+public:
+    template <class Model, class Road, class Integrator>
+    void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
+                    double t, TrafficState<double>& out, StepJacobian<double>& J) {
+        road.leaders(in, t, leaders_);
+        const std::size_t n = in.size();
+        J.resize(n);
+        out.resize(n);
+        std::copy(leaders_.index.begin(), leaders_.index.end(), J.leader.begin());
+        rows(model, integrator, n, in.x.data(), in.v.data(), leaders_.index.data(), leaders_.spacing.data(),
+             leaders_.v_lead.data(), J, out.x.data(), out.v.data());
+    }
+
+private:
+    template <class Model, class Integrator>
+    static void rows(const Model& model, const Integrator& integrator, std::size_t n, const double* x, const double* v,
+                     const int* leader, const double* spacing, const double* v_lead, StepJacobian<double>& J,
+                     double* x_out, double* v_out) {
+        using D = traad::Dual<double, 4>;  // directions: x_i, v_i, x_L, v_L
+        double* jxx = J.xx.data();
+        double* jxv = J.xv.data();
+        double* jvx = J.vx.data();
+        double* jvv = J.vv.data();
+        double* jlxx = J.lxx.data();
+        double* jlxv = J.lxv.data();
+        double* jlvx = J.lvx.data();
+        double* jlvv = J.lvv.data();
+        model.with_kernel([&](const auto kernel) TRAAD_FLATTEN {
+            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+            for (std::size_t i = 0; i < n; ++i) {
+                // A leader in the state enters through the x_L, v_L directions; a vehicle that
+                // leads itself (a ring of one) through its own; an external leader not at all.
+                const bool self = leader[i] == static_cast<int>(i);
+                const double other = (leader[i] >= 0 && !self) ? 1.0 : 0.0;
+                const double own = self ? 1.0 : 0.0;
+                const D xi(x[i], {1.0, 0.0, 0.0, 0.0});
+                const D vi(v[i], {0.0, 1.0, 0.0, 0.0});
+                const D si(spacing[i], {own - 1.0, 0.0, other, 0.0});
+                const D li(v_lead[i], {0.0, own, 0.0, other});
+                const auto next = integrator.vehicle_step(kernel, xi, vi, si, li);
+                jxx[i] = next.x.d[0];
+                jxv[i] = next.x.d[1];
+                jlxx[i] = next.x.d[2];
+                jlxv[i] = next.x.d[3];
+                jvx[i] = next.v.d[0];
+                jvv[i] = next.v.d[1];
+                jlvx[i] = next.v.d[2];
+                jlvv[i] = next.v.d[3];
+                x_out[i] = next.x.v;
+                v_out[i] = next.v.v;
+            }
+        });
+    }
+
+    Leaders<double> leaders_;
+};
+
+/// Forward-mode duals through the whole step (road, model and integrator as one function of
+/// the state) with a colouring of the leader graph (`LeaderColouring`): 4 directions for an
+/// open lane or an even ring, 6 for an odd ring, more passes only for unusual graphs.
+class ColouredDual {
+public:
+    template <class Model, class Road, class Integrator>
+    void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
+                    double t, TrafficState<double>& out, StepJacobian<double>& J) {
+        road.leaders(in, t, probe_);
+        colouring_.update(probe_.index);
+        detail::prepare(J, probe_.index);
+        if (colouring_.count() <= 2)
+            run(buffers4_, model, road, integrator, in, t, out, J);
+        else
+            run(buffers6_, model, road, integrator, in, t, out, J);
+    }
+
+    /// The colouring used by the last call.
+    const LeaderColouring& colouring() const noexcept { return colouring_; }
+
+private:
+    template <int K, class Model, class Road, class Integrator>
+    void run(detail::DualBuffers<K>& b, const Model& model, const Road& road, const Integrator& integrator,
+             const TrafficState<double>& in, double t, TrafficState<double>& out, StepJacobian<double>& J) {
+        constexpr int per_pass = K / 2;
+        const int passes = (colouring_.count() + per_pass - 1) / per_pass;
+        for (int p = 0; p < passes; ++p) {
+            detail::dual_pass<K>(model, road, integrator, in, t, b.in, b.out, b.leaders, probe_.index, J,
+                                 [&](std::size_t j) {
+                                     const int c = colouring_.colour(j) - p * per_pass;
+                                     return (c >= 0 && c < per_pass) ? c : -1;
+                                 });
+        }
+        const std::size_t n = in.size();
+        out.resize(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            out.x[i] = b.out.x[i].v;
+            out.v[i] = b.out.v[i].v;
+        }
+    }
+
+    Leaders<double> probe_;
+    LeaderColouring colouring_;
+    detail::DualBuffers<4> buffers4_;
+    detail::DualBuffers<6> buffers6_;
+};
+
+/// Forward-mode duals over all 2N input directions, 8 per pass (4 vehicles): the naive
+/// O(N²) forward mode that a generic tool performs, kept as the benchmarks' baseline.
+class DenseDual {
+public:
+    static constexpr int width = 8;
+
+    template <class Model, class Road, class Integrator>
+    void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
+                    double t, TrafficState<double>& out, StepJacobian<double>& J) {
+        road.leaders(in, t, probe_);
+        detail::prepare(J, probe_.index);
+        constexpr std::size_t vehicles_per_pass = width / 2;
+        const std::size_t n = in.size();
+        for (std::size_t first = 0; first < n; first += vehicles_per_pass) {
+            detail::dual_pass<width>(model, road, integrator, in, t, b_.in, b_.out, b_.leaders, probe_.index, J,
+                                     [&](std::size_t j) {
+                                         return (j >= first && j < first + vehicles_per_pass)
+                                                    ? static_cast<int>(j - first)
+                                                    : -1;
+                                     });
+        }
+        out.resize(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            out.x[i] = b_.out.x[i].v;
+            out.v[i] = b_.out.v[i].v;
+        }
+    }
+
+private:
+    Leaders<double> probe_;
+    detail::DualBuffers<width> b_;
+};
+
+/// Coloured central differences with step h_j = relative_step · max(1, |u_j|) for each input.
+/// Accurate to about 1e-8 relative away from kinks (clip, floors); meant for checks.
+class FiniteDifference {
+public:
+    explicit FiniteDifference(double relative_step = 1e-6) : h_(relative_step) {
+        traad::detail::require_positive("FiniteDifference", "relative_step", relative_step);
+    }
+
+    template <class Model, class Road, class Integrator>
+    void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
+                    double t, TrafficState<double>& out, StepJacobian<double>& J) {
+        road.leaders(in, t, leaders_);
+        colouring_.update(leaders_.index);
+        detail::prepare(J, leaders_.index);
+        base_ = in;  // `out` may alias `in`
+        const std::size_t n = base_.size();
+        for (int c = 0; c < colouring_.count(); ++c) {
+            for (int component = 0; component < 2; ++component) {
+                plus_ = base_;
+                minus_ = base_;
+                for (std::size_t j = 0; j < n; ++j) {
+                    if (colouring_.colour(j) != c) continue;
+                    auto& up = component == 0 ? plus_.x[j] : plus_.v[j];
+                    auto& down = component == 0 ? minus_.x[j] : minus_.v[j];
+                    const double h = step(component == 0 ? base_.x[j] : base_.v[j]);
+                    up += h;
+                    down -= h;
+                }
+                integrator.advance(model, road, plus_, t, out_plus_, leaders_);
+                integrator.advance(model, road, minus_, t, out_minus_, leaders_);
+                for (std::size_t i = 0; i < n; ++i) {
+                    auto read = [&](std::size_t j, double& dx, double& dv) {
+                        const double h = step(component == 0 ? base_.x[j] : base_.v[j]);
+                        const double inv = 1.0 / ((component == 0 ? base_.x[j] + h : base_.v[j] + h) -
+                                                  (component == 0 ? base_.x[j] - h : base_.v[j] - h));
+                        dx = (out_plus_.x[i] - out_minus_.x[i]) * inv;
+                        dv = (out_plus_.v[i] - out_minus_.v[i]) * inv;
+                    };
+                    if (colouring_.colour(i) == c) read(i, component == 0 ? J.xx[i] : J.xv[i], component == 0 ? J.vx[i] : J.vv[i]);
+                    const int l = J.leader[i];
+                    if (l >= 0 && static_cast<std::size_t>(l) != i && colouring_.colour(static_cast<std::size_t>(l)) == c)
+                        read(static_cast<std::size_t>(l), component == 0 ? J.lxx[i] : J.lxv[i],
+                             component == 0 ? J.lvx[i] : J.lvv[i]);
+                }
+            }
+        }
+        integrator.advance(model, road, base_, t, out, leaders_);
+    }
+
+private:
+    double step(double u) const { return h_ * std::max(1.0, std::abs(u)); }
+
+    double h_;
+    Leaders<double> leaders_;
+    LeaderColouring colouring_;
+    TrafficState<double> base_, plus_, minus_, out_plus_, out_minus_;
+};
+
+}  // namespace traad::jacobian

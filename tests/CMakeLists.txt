@@ -1,0 +1,118 @@
+# traad tests.
+#
+#   tests/<family>/**.test.cpp  -> one executable traad_tests_<family> per folder, one CTest
+#                                  entry of the same name (or one per test case with
+#                                  TRAAD_TEST_DISCOVERY=ON). Folders are found by glob with
+#                                  CONFIGURE_DEPENDS: a new file or folder needs no CMake edit.
+#   tests/support/doctest_main.cpp  the one doctest main, compiled once (object library).
+#   tests/support/*.hpp         shared helpers: #include "support/x.hpp" or "x.hpp".
+#   A folder named cvodes, or a test file whose name contains "cvodes", links traad::cvodes
+#   (skipped when traad::cvodes is not available).
+#   consumer_find_package / consumer_add_subdirectory  build tests/consumer/ against an
+#                                  installed traad and against traad as a subdirectory.
+find_package(doctest 2.4 REQUIRED CONFIG)
+if(TRAAD_TEST_DISCOVERY)
+  include(doctest)
+endif()
+
+add_library(traad_doctest_main OBJECT support/doctest_main.cpp)
+target_link_libraries(traad_doctest_main PUBLIC
+  doctest::doctest traad_project_warnings traad_project_sanitize)
+
+# ---------------------------------------------------------------------------------------------
+# Collect the families
+# ---------------------------------------------------------------------------------------------
+file(GLOB_RECURSE _traad_test_sources CONFIGURE_DEPENDS
+  RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}"
+  "${CMAKE_CURRENT_SOURCE_DIR}/*.test.cpp")
+
+set(_traad_families "")
+foreach(_rel IN LISTS _traad_test_sources)
+  if(NOT _rel MATCHES "^([^/]+)/")
+    message(WARNING "traad: tests/${_rel} is not inside a family folder; ignored")
+    continue()
+  endif()
+  set(_folder "${CMAKE_MATCH_1}")
+  if(_folder MATCHES "^(support|consumer|consumer_subdir)$")
+    continue()
+  endif()
+  string(MAKE_C_IDENTIFIER "${_folder}" _family)
+  list(APPEND _traad_families "${_family}")
+  list(APPEND _traad_family_sources_${_family} "${CMAKE_CURRENT_SOURCE_DIR}/${_rel}")
+  if(_folder STREQUAL "cvodes" OR _rel MATCHES "cvodes[^/]*$")
+    set(_traad_family_cvodes_${_family} ON)
+  endif()
+endforeach()
+list(REMOVE_DUPLICATES _traad_families)
+
+# ---------------------------------------------------------------------------------------------
+# One executable per family
+# ---------------------------------------------------------------------------------------------
+foreach(_family IN LISTS _traad_families)
+  set(_target traad_tests_${_family})
+  set(_libs traad::traad)
+  if(_traad_family_cvodes_${_family})
+    if(NOT TARGET traad::cvodes)
+      message(STATUS "traad: skipping tests of ${_family} (needs traad::cvodes)")
+      continue()
+    endif()
+    set(_libs traad::cvodes)
+  endif()
+
+  add_executable(${_target} ${_traad_family_sources_${_family}})
+  target_link_libraries(${_target} PRIVATE
+    traad_doctest_main ${_libs} doctest::doctest traad_project_warnings traad_project_sanitize)
+  target_include_directories(${_target} PRIVATE
+    "${CMAKE_CURRENT_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/support")
+
+  if(TRAAD_TEST_DISCOVERY)
+    set(_props LABELS unit TIMEOUT 600)
+    if(TRAAD_SANITIZE)
+      # doctest.cmake flattens PROPERTIES into one list, so ENVIRONMENT can carry one
+      # variable only: the UBSan one (ASan's defaults are fine).
+      list(APPEND _props ENVIRONMENT "UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+    endif()
+    doctest_discover_tests(${_target}
+      TEST_PREFIX "${_family}/"
+      EXTRA_ARGS --no-intro=true
+      WORKING_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}"
+      PROPERTIES ${_props})
+  else()
+    add_test(NAME ${_target} COMMAND ${_target} --no-intro=true
+      WORKING_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}")
+    set_tests_properties(${_target} PROPERTIES LABELS unit TIMEOUT 600)
+    if(TRAAD_SANITIZE)
+      set_tests_properties(${_target} PROPERTIES ENVIRONMENT "${TRAAD_SANITIZE_TEST_ENV}")
+    endif()
+  endif()
+endforeach()
+
+# ---------------------------------------------------------------------------------------------
+# Consumer projects (tests/consumer/run_consumer_test.cmake does the steps)
+# ---------------------------------------------------------------------------------------------
+set(_traad_consumer_args
+  "-DGENERATOR=${CMAKE_GENERATOR}"
+  "-DMAKE_PROGRAM=${CMAKE_MAKE_PROGRAM}"
+  "-DCXX_COMPILER=${CMAKE_CXX_COMPILER}"
+  "-DCOMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}"
+  "-DBUILD_TYPE=$<CONFIG>"
+  "-DWITH_CVODES=${TRAAD_WITH_CVODES}")
+
+if(TRAAD_INSTALL)
+  add_test(NAME consumer_find_package
+    COMMAND "${CMAKE_COMMAND}" ${_traad_consumer_args}
+      -DMODE=find_package
+      "-DTRAAD_BUILD_DIR=${PROJECT_BINARY_DIR}"
+      "-DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer"
+      "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_find_package"
+      -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake")
+  set_tests_properties(consumer_find_package PROPERTIES LABELS consumer TIMEOUT 300)
+endif()
+
+add_test(NAME consumer_add_subdirectory
+  COMMAND "${CMAKE_COMMAND}" ${_traad_consumer_args}
+    -DMODE=add_subdirectory
+    "-DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer_subdir"
+    "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_add_subdirectory"
+    -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake")
+set_tests_properties(consumer_add_subdirectory PROPERTIES LABELS consumer TIMEOUT 300)

@@ -1,0 +1,176 @@
+// The four Jacobian policies agree: Analytic = Dual = DenseDual to 1e-12 and FiniteDifference
+// to 1e-6 (relative to the largest entry), on random lane and ring states with clipped and
+// standing vehicles, and each also returns the same next state as a plain forward step.
+
+#include <doctest/doctest.h>
+
+#include <cstddef>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include <traad/integrators/explicit_euler.hpp>
+#include <traad/jacobian/policies.hpp>
+#include <traad/models/idm.hpp>
+#include <traad/road/open_lane.hpp>
+#include <traad/road/ring_road.hpp>
+#include <traad/sim/step.hpp>
+
+#include "support/scenarios.hpp"
+
+namespace {
+
+using traad::StepJacobian;
+using traad::TrafficState;
+
+struct Result {
+    Eigen::MatrixXd dense;
+    TrafficState<double> next;
+};
+
+template <class Road, class Policy>
+Result run_policy(const traad::Idm<>& idm, const Road& road, const traad::ExplicitEuler& euler,
+                  const TrafficState<double>& s, Policy&& policy) {
+    Result r;
+    StepJacobian<double> J;
+    traad::step(idm, road, euler, s, 3.0, r.next, J, policy);
+    r.dense = J.to_dense();
+    return r;
+}
+
+template <class Road>
+void check_all_policies(const traad::Idm<>& idm, const Road& road, const TrafficState<double>& s, double dt) {
+    const traad::ExplicitEuler euler{dt};
+    TrafficState<double> forward;
+    traad::Leaders<double> ws;
+    traad::step(idm, road, euler, s, 3.0, forward, ws);
+
+    const auto analytic = run_policy(idm, road, euler, s, traad::jacobian::Analytic{});
+    const auto dual = run_policy(idm, road, euler, s, traad::jacobian::Dual{});
+    const auto coloured = run_policy(idm, road, euler, s, traad::jacobian::ColouredDual{});
+    const auto dense_dual = run_policy(idm, road, euler, s, traad::jacobian::DenseDual{});
+    const auto fd = run_policy(idm, road, euler, s, traad::jacobian::FiniteDifference{});
+
+    const double scale = traad::test::scale_of(analytic.dense);
+    CHECK((analytic.dense - dual.dense).cwiseAbs().maxCoeff() <= 1e-12 * scale);
+    CHECK((analytic.dense - dense_dual.dense).cwiseAbs().maxCoeff() <= 1e-12 * scale);
+    CHECK((analytic.dense - coloured.dense).cwiseAbs().maxCoeff() <= 1e-12 * scale);
+    CHECK((analytic.dense - fd.dense).cwiseAbs().maxCoeff() <= 1e-6 * scale);
+    for (const auto* r : {&analytic, &dual, &coloured, &dense_dual, &fd}) {
+        CHECK(r->next.x == forward.x);
+        CHECK(r->next.v == forward.v);
+    }
+}
+
+}  // namespace
+
+TEST_CASE("Jacobian policies agree on the ring, clipped and standing vehicles included") {
+    const traad::Idm<> idm{};
+    for (std::size_t n : {1u, 2u, 3u, 7u, 64u}) {
+        for (unsigned seed = 1; seed <= 4; ++seed) {
+            CAPTURE(n);
+            CAPTURE(seed);
+            auto sc = traad::test::random_scenario(n, seed);
+            if (n >= 3) {  // vehicle 2 closes in fast on vehicle 1: its step clips
+                sc.state.x[2] = sc.state.x[1] - 5.8;
+                sc.state.v[1] = 2.0;
+                sc.state.v[2] = 8.0;
+            }
+            const traad::RingRoad ring{sc.ring_length};
+            const std::size_t clipped = traad::test::keep_away_from_clip(sc.state, ring, idm, 0.1);
+            if (n >= 3) CHECK(clipped > 0);  // the clip is exercised, not only the smooth branch
+            check_all_policies(idm, ring, sc.state, 0.1);
+        }
+    }
+}
+
+TEST_CASE("Jacobian policies agree on an open lane, free and behind a prescribed leader") {
+    const traad::Idm<> idm{};
+    for (std::size_t n : {1u, 2u, 3u, 7u, 64u}) {
+        CAPTURE(n);
+        auto sc = traad::test::random_scenario(n, 11 + static_cast<unsigned>(n));
+        const traad::OpenLane free_lane{};
+        traad::test::keep_away_from_clip(sc.state, free_lane, idm, 0.05);
+        check_all_policies(idm, free_lane, sc.state, 0.05);
+
+        const traad::OpenLane led{traad::LeaderProfile{sc.state.x[0] + 30.0, 1.0, {12.0, 10.0, 14.0, 9.0, 11.0}}};
+        traad::test::keep_away_from_clip(sc.state, led, idm, 0.05);
+        check_all_policies(idm, led, sc.state, 0.05);
+    }
+}
+
+TEST_CASE("Jacobian policies agree with FLOW's floored interaction term") {
+    // A standing vehicle sits exactly on the floor's kink (I = 0 at v = 0), where central
+    // differences straddle two branches; the floor's tie rule is tested in models/idm.test.cpp.
+    auto p = traad::IdmParameters<>::flow_highway();
+    p.floor_interaction = true;
+    const traad::Idm<> idm{p};
+    for (std::size_t n : {3u, 64u}) {
+        auto sc = traad::test::random_scenario(n, 5, 5.0, 1.0, 40.0, 25.0, /*standing_every=*/0);
+        const traad::RingRoad ring{sc.ring_length};
+        traad::test::keep_away_from_clip(sc.state, ring, idm, 0.1);
+        check_all_policies(idm, ring, sc.state, 0.1);
+    }
+}
+
+TEST_CASE("The step Jacobian of the ring has the seam block and the clip zeroes rows") {
+    const traad::Idm<> idm{};
+    const traad::RingRoad ring{100.0};
+    TrafficState<double> s = ring.evenly_spaced(4, 5.0);
+    s.v[2] = 0.0;
+    s.x[2] = s.x[1] - 5.5;  // 0.5 m behind its leader while standing: its Euler step clips
+    StepJacobian<double> J;
+    TrafficState<double> next;
+    traad::step(idm, ring, traad::ExplicitEuler{0.1}, s, 0.0, next, J, traad::jacobian::Analytic{});
+    const Eigen::MatrixXd D = J.to_dense();
+    // Vehicle 0 follows vehicle 3 across the seam: rows 0..1, columns 6..7.
+    CHECK(D(1, 6) != 0.0);
+    CHECK(D(1, 7) != 0.0);
+    // The clipped vehicle's speed row is zero; its position row is [.. 1 dt ..].
+    CHECK(next.v[2] == 0.0);
+    CHECK(D.row(5).cwiseAbs().maxCoeff() == 0.0);
+    CHECK(D(4, 4) == 1.0);
+    CHECK(D(4, 5) == doctest::Approx(0.1));
+}
+
+TEST_CASE("JVP and VJP of the structured Jacobian equal the dense products") {
+    const traad::Idm<> idm{};
+    for (std::size_t n : {1u, 5u, 64u}) {
+        auto sc = traad::test::random_scenario(n, 3);
+        const traad::RingRoad ring{sc.ring_length};
+        StepJacobian<double> J;
+        TrafficState<double> next;
+        traad::step(idm, ring, traad::ExplicitEuler{0.1}, sc.state, 0.0, next, J, traad::jacobian::Analytic{});
+        const Eigen::MatrixXd D = J.to_dense();
+        auto u = traad::test::random_scenario(n, 99).state;  // any vector will do
+        for (std::size_t i = 0; i < n; ++i) u.x[i] = std::sin(static_cast<double>(i) + 0.3);
+        TrafficState<double> ju, jtu;
+        J.apply(u, ju);
+        J.apply_transpose(u, jtu);
+        const Eigen::VectorXd q = u.to_interleaved();
+        const double scale = traad::test::scale_of(D) * traad::test::scale_of(q);
+        CHECK((ju.to_interleaved() - D * q).cwiseAbs().maxCoeff() <= 1e-13 * scale);
+        CHECK((jtu.to_interleaved() - D.transpose() * q).cwiseAbs().maxCoeff() <= 1e-13 * scale);
+    }
+}
+
+TEST_CASE("The leader colouring uses 2 colours on lanes and even rings, 3 on odd rings") {
+    traad::jacobian::LeaderColouring c;
+    for (std::size_t n : {2u, 3u, 4u, 7u, 64u, 65u}) {
+        std::vector<int> ring(n), lane(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            ring[i] = static_cast<int>((i + n - 1) % n);
+            lane[i] = static_cast<int>(i) - 1;
+        }
+        c.update(ring);
+        CHECK(c.is_proper(ring));
+        CHECK(c.count() == (n % 2 == 0 ? 2 : 3));
+        c.update(lane);
+        CHECK(c.is_proper(lane));
+        CHECK(c.count() == 2);
+    }
+    // A vehicle followed by three others (virtual leaders) still gets a proper colouring.
+    const std::vector<int> star{-1, 0, 0, 0, 1};
+    c.update(star);
+    CHECK(c.is_proper(star));
+}

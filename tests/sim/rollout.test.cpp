@@ -1,0 +1,138 @@
+// Reverse mode through a rollout (chained VJPs) against forward-mode duals through the same
+// rollout, for the initial state and all seven IDM parameters, and against central differences.
+
+#include <doctest/doctest.h>
+
+#include <array>
+#include <cmath>
+#include <numeric>
+
+#include <traad/autodiff/dual.hpp>
+#include <traad/integrators/explicit_euler.hpp>
+#include <traad/models/idm.hpp>
+#include <traad/road/open_lane.hpp>
+#include <traad/road/ring_road.hpp>
+#include <traad/sim/rollout.hpp>
+
+namespace {
+
+constexpr int kDirections = 9;  // 2 state directions + 7 parameters
+using D = traad::Dual<double, kDirections>;
+
+traad::IdmParameters<D> seeded(const traad::IdmParameters<>& p) {
+    traad::IdmParameters<D> d;
+    d.desired_speed = traad::seed<kDirections>(p.desired_speed, 2);
+    d.time_headway = traad::seed<kDirections>(p.time_headway, 3);
+    d.max_acceleration = traad::seed<kDirections>(p.max_acceleration, 4);
+    d.comfortable_deceleration = traad::seed<kDirections>(p.comfortable_deceleration, 5);
+    d.delta = traad::seed<kDirections>(p.delta, 6);
+    d.min_gap = traad::seed<kDirections>(p.min_gap, 7);
+    d.length = traad::seed<kDirections>(p.length, 8);
+    d.floor_interaction = p.floor_interaction;
+    return d;
+}
+
+// Objective: Σ over every state of the mean speed, plus the sum of final speeds.
+template <class Road>
+void check_gradients(const Road& road, const traad::TrafficState<double>& s0, std::size_t steps, double dt,
+                     bool floor) {
+    auto p = traad::IdmParameters<>::flow_highway();
+    p.floor_interaction = floor;
+    const std::size_t n = s0.size();
+    traad::Rollout rollout{traad::Idm<>{p}, road, traad::ExplicitEuler{dt}};
+    rollout.run(s0, steps);
+    const auto grad = rollout.gradient_of_sum([&](std::size_t k, const traad::TrafficState<double>&, traad::TrafficState<double>& g) {
+        for (std::size_t i = 0; i < n; ++i) g.v[i] += 1.0 / static_cast<double>(n) + (k == steps ? 1.0 : 0.0);
+    });
+
+    // Forward mode: two state directions u0, u1 and the seven parameters.
+    traad::TrafficState<D> s(n), next;
+    std::array<traad::TrafficState<double>, 2> u{traad::TrafficState<double>(n), traad::TrafficState<double>(n)};
+    for (std::size_t i = 0; i < n; ++i) {
+        u[0].x[i] = std::sin(1.0 + static_cast<double>(i));
+        u[0].v[i] = std::cos(2.0 * static_cast<double>(i));
+        u[1].v[i] = (i % 3 == 0) ? 1.0 : -0.5;
+        s.x[i] = D(s0.x[i]);
+        s.v[i] = D(s0.v[i]);
+        for (int d = 0; d < 2; ++d) {
+            s.x[i].d[static_cast<std::size_t>(d)] = u[static_cast<std::size_t>(d)].x[i];
+            s.v[i].d[static_cast<std::size_t>(d)] = u[static_cast<std::size_t>(d)].v[i];
+        }
+    }
+    const traad::Idm<D> idm{seeded(p)};
+    const traad::ExplicitEuler euler{dt};
+    traad::Leaders<D> ws;
+    auto mean_speed = [&](const traad::TrafficState<D>& st) {
+        D m{};
+        for (const auto& v : st.v) m += v;
+        return m / static_cast<double>(n);
+    };
+    D objective = mean_speed(s);
+    for (std::size_t k = 0; k < steps; ++k) {
+        euler.advance(idm, road, s, static_cast<double>(k) * dt, next, ws);
+        std::swap(s, next);
+        objective += mean_speed(s);
+    }
+    for (const auto& v : s.v) objective += v;
+
+    for (int d = 0; d < 2; ++d) {
+        double directional = 0.0;
+        for (std::size_t i = 0; i < n; ++i)
+            directional += grad.initial_state.x[i] * u[static_cast<std::size_t>(d)].x[i] +
+                           grad.initial_state.v[i] * u[static_cast<std::size_t>(d)].v[i];
+        const double ref = objective.d[static_cast<std::size_t>(d)];
+        CHECK(std::abs(directional - ref) <= 1e-10 * std::max(1.0, std::abs(ref)));
+    }
+    for (int k = 0; k < 7; ++k) {
+        CAPTURE(k);
+        const double ref = objective.d[static_cast<std::size_t>(2 + k)];
+        CHECK(std::abs(grad.parameters[k] - ref) <= 1e-10 * std::max(1.0, std::abs(ref)));
+    }
+
+    // Third opinion on one parameter (the time headway T) by central differences.
+    auto objective_at = [&](double headway) {
+        auto q = p;
+        q.time_headway = headway;
+        traad::Rollout r{traad::Idm<>{q}, road, traad::ExplicitEuler{dt}};
+        r.run(s0, steps);
+        double f = 0.0;
+        for (const auto& st : r.states()) f += std::accumulate(st.v.begin(), st.v.end(), 0.0) / static_cast<double>(n);
+        return f + std::accumulate(r.states().back().v.begin(), r.states().back().v.end(), 0.0);
+    };
+    const double h = 1e-6;
+    const double fd = (objective_at(p.time_headway + h) - objective_at(p.time_headway - h)) / (2 * h);
+    CHECK(std::abs(grad.parameters[1] - fd) <= 1e-5 * std::max(1.0, std::abs(fd)));
+}
+
+}  // namespace
+
+TEST_CASE("Rollout VJP gradient = forward-mode dual gradient on the ring (state and parameters)") {
+    const traad::RingRoad ring{260.0};
+    for (bool floor : {false, true}) {
+        auto s0 = ring.evenly_spaced(22, 6.0);
+        s0.x[3] += 2.0;
+        s0.v[7] = 0.0;  // a standing vehicle
+        check_gradients(ring, s0, 200, 0.1, floor);
+    }
+    // An odd ring, and a single vehicle following itself.
+    check_gradients(ring, ring.evenly_spaced(7, 3.0), 100, 0.1, false);
+    check_gradients(traad::RingRoad{40.0}, traad::RingRoad{40.0}.evenly_spaced(1, 1.0), 50, 0.1, false);
+}
+
+TEST_CASE("Rollout VJP gradient = dual gradient on an open lane behind a braking leader") {
+    const traad::OpenLane lane{traad::LeaderProfile{60.0, 1.0, {15.0, 12.0, 6.0, 0.0, 0.0, 3.0, 8.0}}};
+    traad::TrafficState<double> s0({40.0, 20.0, 0.0, -20.0}, {15.0, 15.0, 14.0, 15.0});
+    check_gradients(lane, s0, 120, 0.05, false);
+}
+
+TEST_CASE("Rollout rejects a bad initial state without touching the recorded trajectory") {
+    const traad::RingRoad ring{100.0};
+    traad::Rollout rollout{traad::Idm<>{}, ring, traad::ExplicitEuler{0.1}};
+    rollout.run(ring.evenly_spaced(4, 2.0), 10);
+    const auto before = rollout.states().back().x;
+    CHECK_THROWS_AS(rollout.run(traad::TrafficState<double>({1.0, 2.0}, {0.0, 0.0}), 10), traad::InvalidArgument);
+    CHECK(rollout.steps() == 10);
+    CHECK(rollout.states().back().x == before);
+    traad::TrafficState<double> wrong(3);
+    CHECK_THROWS_AS(rollout.gradient_of_final(wrong), traad::InvalidArgument);
+}
