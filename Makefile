@@ -44,6 +44,7 @@ demo: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target $(DEMO)
 	mkdir -p out
 	$(abspath $(BUILD))/examples/$(DEMO) $(DEMO_ARGS)
+	@if [ -f examples/plot_$(DEMO).py ]; then /usr/bin/python3 examples/plot_$(DEMO).py; fi
 
 test: build
 	$(CTEST) --test-dir $(BUILD) --output-on-failure -j $(JOBS) $(CTEST_ARGS)

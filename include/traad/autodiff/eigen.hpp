@@ -27,95 +27,101 @@
 
 #include "traad/autodiff/dual.hpp"
 
+namespace traad::detail {
+
+// True for a dense product of a dual scalar type with a different (non-dual or other dual) one.
+template <class A, class B>
+inline constexpr bool dual_eigen_mixed_v = !std::is_same_v<A, B> && (is_dual_v<A> || is_dual_v<B>);
+
+// Mixed dual / non-dual dense product, evaluated coefficient-wise (file comment).
+template <class Lhs, class Rhs>
+struct DualEigenMixedProduct
+    : Eigen::internal::generic_product_impl<Lhs, Rhs, Eigen::DenseShape, Eigen::DenseShape,
+                                            Eigen::CoeffBasedProductMode> {
+    using Scalar = typename Eigen::Product<Lhs, Rhs>::Scalar;
+
+    // dst += alpha * lhs * rhs
+    template <class Dst>
+    static void scaleAndAddTo(Dst& dst, const Lhs& lhs, const Rhs& rhs, const Scalar& alpha) {
+        Eigen::internal::call_assignment_no_alias(dst, alpha * lhs.lazyProduct(rhs),
+                                                  Eigen::internal::add_assign_op<typename Dst::Scalar, Scalar>());
+    }
+};
+
+}  // namespace traad::detail
+
 namespace Eigen {
 
 /// Numeric traits of a dual: a real, signed, non-integer scalar; limits are constant duals.
 template <class T, int K>
 struct NumTraits<traad::Dual<T, K>> : GenericNumTraits<traad::Dual<T, K>> {
-  using Real = traad::Dual<T, K>;
-  using NonInteger = traad::Dual<T, K>;
-  using Nested = traad::Dual<T, K>;
-  using Literal = traad::Dual<T, K>;
+    using Real = traad::Dual<T, K>;
+    using NonInteger = traad::Dual<T, K>;
+    using Nested = traad::Dual<T, K>;
+    using Literal = traad::Dual<T, K>;
 
-  enum {
-    IsComplex = 0,
-    IsInteger = 0,
-    IsSigned = 1,
-    RequireInitialization = 1,
-    ReadCost = (K + 1) * int(NumTraits<T>::ReadCost),
-    AddCost = (K + 1) * int(NumTraits<T>::AddCost),
-    // one value product, and per direction two products and a sum
-    MulCost = (2 * K + 1) * int(NumTraits<T>::MulCost) + K * int(NumTraits<T>::AddCost)
-  };
+    enum {
+        IsComplex = 0,
+        IsInteger = 0,
+        IsSigned = 1,
+        RequireInitialization = 1,
+        ReadCost = (K + 1) * int(NumTraits<T>::ReadCost),
+        AddCost = (K + 1) * int(NumTraits<T>::AddCost),
+        // one value product, and per direction two products and a sum
+        MulCost = (2 * K + 1) * int(NumTraits<T>::MulCost) + K * int(NumTraits<T>::AddCost)
+    };
 
-  static inline Real epsilon() { return Real(NumTraits<T>::epsilon()); }
-  static inline Real dummy_precision() { return Real(NumTraits<T>::dummy_precision()); }
-  static inline Real highest() { return Real(NumTraits<T>::highest()); }
-  static inline Real lowest() { return Real(NumTraits<T>::lowest()); }
-  static inline Real infinity() { return Real(NumTraits<T>::infinity()); }
-  static inline Real quiet_NaN() { return Real(NumTraits<T>::quiet_NaN()); }
-  static inline int digits10() { return NumTraits<T>::digits10(); }
-  static inline int digits() { return NumTraits<T>::digits(); }
-  static inline int min_exponent() { return NumTraits<T>::min_exponent(); }
-  static inline int max_exponent() { return NumTraits<T>::max_exponent(); }
+    static inline Real epsilon() { return Real(NumTraits<T>::epsilon()); }
+    static inline Real dummy_precision() { return Real(NumTraits<T>::dummy_precision()); }
+    static inline Real highest() { return Real(NumTraits<T>::highest()); }
+    static inline Real lowest() { return Real(NumTraits<T>::lowest()); }
+    static inline Real infinity() { return Real(NumTraits<T>::infinity()); }
+    static inline Real quiet_NaN() { return Real(NumTraits<T>::quiet_NaN()); }
+    static inline int digits10() { return NumTraits<T>::digits10(); }
+    static inline int digits() { return NumTraits<T>::digits(); }
+    static inline int min_exponent() { return NumTraits<T>::min_exponent(); }
+    static inline int max_exponent() { return NumTraits<T>::max_exponent(); }
 };
 
 /// Dual ⊙ arithmetic scalar (T itself when T is arithmetic) → Dual.
 template <class T, int K, class S, class BinaryOp>
-  requires(std::is_arithmetic_v<S> && !std::is_same_v<S, bool>)
+    requires(std::is_arithmetic_v<S> && !std::is_same_v<S, bool>)
 struct ScalarBinaryOpTraits<traad::Dual<T, K>, S, BinaryOp> {
-  using ReturnType = traad::Dual<T, K>;
+    using ReturnType = traad::Dual<T, K>;
 };
 
 /// Arithmetic scalar ⊙ Dual → Dual.
 template <class T, int K, class S, class BinaryOp>
-  requires(std::is_arithmetic_v<S> && !std::is_same_v<S, bool>)
+    requires(std::is_arithmetic_v<S> && !std::is_same_v<S, bool>)
 struct ScalarBinaryOpTraits<S, traad::Dual<T, K>, BinaryOp> {
-  using ReturnType = traad::Dual<T, K>;
+    using ReturnType = traad::Dual<T, K>;
 };
 
 /// Nested dual ⊙ its (dual) value type T → the nested dual.
 template <class T, int K, class BinaryOp>
-  requires traad::is_dual_v<T>
+    requires traad::is_dual_v<T>
 struct ScalarBinaryOpTraits<traad::Dual<T, K>, T, BinaryOp> {
-  using ReturnType = traad::Dual<T, K>;
+    using ReturnType = traad::Dual<T, K>;
 };
 
 /// (Dual) value type T ⊙ nested dual → the nested dual.
 template <class T, int K, class BinaryOp>
-  requires traad::is_dual_v<T>
+    requires traad::is_dual_v<T>
 struct ScalarBinaryOpTraits<T, traad::Dual<T, K>, BinaryOp> {
-  using ReturnType = traad::Dual<T, K>;
+    using ReturnType = traad::Dual<T, K>;
 };
 
 namespace internal {
 
-/// Mixed dual / non-dual dense product, evaluated coefficient-wise (file comment).
 template <class Lhs, class Rhs>
-struct traad_dual_mixed_product
-    : generic_product_impl<Lhs, Rhs, DenseShape, DenseShape, CoeffBasedProductMode> {
-  using Scalar = typename Product<Lhs, Rhs>::Scalar;
-
-  template <class Dst>
-  static void scaleAndAddTo(Dst& dst, const Lhs& lhs, const Rhs& rhs, const Scalar& alpha) {
-    call_assignment_no_alias(dst, alpha * lhs.lazyProduct(rhs),
-                             add_assign_op<typename Dst::Scalar, Scalar>());
-  }
-};
-
-template <class A, class B>
-inline constexpr bool traad_dual_mixed_v =
-    !std::is_same_v<A, B> && (traad::is_dual_v<A> || traad::is_dual_v<B>);
-
-template <class Lhs, class Rhs>
-  requires traad_dual_mixed_v<typename Lhs::Scalar, typename Rhs::Scalar>
+    requires traad::detail::dual_eigen_mixed_v<typename Lhs::Scalar, typename Rhs::Scalar>
 struct generic_product_impl<Lhs, Rhs, DenseShape, DenseShape, GemvProduct>
-    : traad_dual_mixed_product<Lhs, Rhs> {};
+    : traad::detail::DualEigenMixedProduct<Lhs, Rhs> {};
 
 template <class Lhs, class Rhs>
-  requires traad_dual_mixed_v<typename Lhs::Scalar, typename Rhs::Scalar>
+    requires traad::detail::dual_eigen_mixed_v<typename Lhs::Scalar, typename Rhs::Scalar>
 struct generic_product_impl<Lhs, Rhs, DenseShape, DenseShape, GemmProduct>
-    : traad_dual_mixed_product<Lhs, Rhs> {};
+    : traad::detail::DualEigenMixedProduct<Lhs, Rhs> {};
 
 }  // namespace internal
 

@@ -52,7 +52,8 @@ public:
     VehicleUpdate<S> vehicle_step(const Kernel& kernel, const S& x, const S& v, const S& spacing,
                                   const S& v_lead) const {
         const S a = kernel.acceleration(v, v_lead, S(spacing - kernel.length));
-        return {x + v * dt_, detail::max_of(S{}, v + a * dt_)};  // ties keep the clipped branch
+        // Explicit S(...): expression-template scalars (Eigen's AutoDiffScalar) must not leak out.
+        return {S(x + v * dt_), detail::max_of(S{}, S(v + a * dt_))};  // ties keep the clipped branch
     }
 
     /// One step from `in` at time t (s) into `out`, for any scalar S (double or a dual).
@@ -91,7 +92,7 @@ public:
         road.leaders(in, t, leaders);
         const std::size_t n = in.size();
         out.resize(n);
-        J.resize(n);
+        J.resize_uniform_position_rows(n, 1.0, dt_);  // x' = x + v dt: [1 dt | 0 0] for everyone
         std::copy(leaders.index.begin(), leaders.index.end(), J.leader.begin());
         const double dt = dt_;
         const double* x = in.x.data();
@@ -116,18 +117,18 @@ public:
                 }
             }
             for (std::size_t i = 0; i < n; ++i) out.x[i] = x[i] + v[i] * dt;  // before v is overwritten
-            jacobian_rows(kernel, n, dt, v, v_lead, spacing, J.xx.data(), J.xv.data(), J.vx.data(), J.vv.data(),
-                          J.lxx.data(), J.lxv.data(), J.lvx.data(), J.lvv.data(), out.v.data());
+            speed_rows(kernel, n, dt, v, v_lead, spacing, J.vx.data(), J.vv.data(), J.lvx.data(), J.lvv.data(),
+                       out.v.data());
         });
     }
 
 private:
-    // The speed rows of the step and their Jacobian entries. Every array is read or written at
-    // index i only (v_out may be v), so the loop has no loop-carried dependence.
+    // The speed rows of the step and their Jacobian entries (the position rows are uniform).
+    // Every array is read or written at index i only (v_out may be v): no loop-carried dependence.
     template <class Kernel>
-    static void jacobian_rows(const Kernel kernel, std::size_t n, double dt, const double* v, const double* v_lead,
-                              const double* spacing, double* jxx, double* jxv, double* jvx, double* jvv, double* jlxx,
-                              double* jlxv, double* jlvx, double* jlvv, double* v_out) {
+    static void speed_rows(const Kernel kernel, std::size_t n, double dt, const double* v, const double* v_lead,
+                           const double* spacing, double* jvx, double* jvv, double* jlvx, double* jlvv,
+                           double* v_out) {
         const double len = kernel.length;
         TRAAD_NO_LOOP_CARRIED_DEPENDENCE
         for (std::size_t i = 0; i < n; ++i) {
@@ -135,12 +136,8 @@ private:
             const double v_new = v[i] + p.acceleration * dt;
             const bool live = v_new > 0.0;  // the clip: v' = max(0, v_new), ties clipped
             const double g = live ? dt : 0.0;
-            jxx[i] = 1.0;
-            jxv[i] = dt;
             jvx[i] = -g * p.d_gap;
             jvv[i] = live ? 1.0 + dt * p.d_speed : 0.0;
-            jlxx[i] = 0.0;
-            jlxv[i] = 0.0;
             jlvx[i] = g * p.d_gap;
             jlvv[i] = g * p.d_leader_speed;
             v_out[i] = live ? v_new : 0.0;

@@ -97,7 +97,7 @@ struct IdmKernel {
     // r^(δ−1) for r = v/v0 >= 0. The free term r^δ is always formed as r^(δ−1)·r, in the
     // forward pass and in the partials alike, so both give bit-identical accelerations.
     template <class S>
-    auto power_minus_one(const S& r) const {
+    promote_t<S, T> power_minus_one(const S& r) const {
         using R = promote_t<S, T>;
         if constexpr (Exp > 1) {
             return R{} + detail::ipow<Exp - 1>(r);

@@ -32,12 +32,18 @@ struct RolloutGradient {
     Eigen::VectorXd parameters;          ///< ∂Φ/∂θ_p
 };
 
+/// What a `Rollout` records besides the step Jacobians.
+struct RolloutOptions {
+    bool parameter_gradient = true;  ///< record P_k, so gradients include ∂Φ/∂θ (else zeros)
+    bool check_collisions = true;    ///< throw CollisionError after a step with a gap <= 0
+};
+
 /// Records a trajectory and back-propagates objectives through it.
 template <class Model, class Road, class Integrator>
 class Rollout {
 public:
-    Rollout(Model model, Road road, Integrator integrator)
-        : model_(std::move(model)), road_(std::move(road)), integrator_(std::move(integrator)) {}
+    Rollout(Model model, Road road, Integrator integrator, RolloutOptions options = {})
+        : model_(std::move(model)), road_(std::move(road)), integrator_(std::move(integrator)), options_(options) {}
 
     /// Runs `steps` steps from `initial` at time t0 (s), recording J_k and P_k. Throws
     /// InvalidArgument for a bad initial state (nothing recorded) and CollisionError if two
@@ -47,14 +53,15 @@ public:
         road_.validate(initial, value_of(model_.length()), t0, "Rollout::run: initial state");
         states_.resize(steps + 1);
         jacobians_.resize(steps);
-        parameter_jacobians_.resize(steps);
+        parameter_jacobians_.resize(options_.parameter_gradient ? steps : 0);
         states_[0] = initial;
         t0_ = t0;
         for (std::size_t k = 0; k < steps; ++k) {
             const double t = time(k);
             integrator_.advance_with_jacobian(model_, road_, states_[k], t, states_[k + 1], leaders_, jacobians_[k],
-                                              &parameter_jacobians_[k]);
-            check_no_collision(road_, states_[k + 1], value_of(model_.length()), time(k + 1), leaders_);
+                                              options_.parameter_gradient ? &parameter_jacobians_[k] : nullptr);
+            if (options_.check_collisions)
+                check_no_collision(road_, states_[k + 1], value_of(model_.length()), time(k + 1), leaders_);
         }
     }
 
@@ -94,10 +101,12 @@ private:
         seed(T, states_[T], lambda_);
         Eigen::VectorXd dtheta = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(Model::num_parameters));
         for (std::size_t k = T; k-- > 0;) {
-            const auto& P = parameter_jacobians_[k];
-            const Eigen::Map<const Eigen::RowVectorXd> lx(lambda_.x.data(), static_cast<Eigen::Index>(n));
-            const Eigen::Map<const Eigen::RowVectorXd> lv(lambda_.v.data(), static_cast<Eigen::Index>(n));
-            dtheta += (lx * P.dx + lv * P.dv).transpose();
+            if (options_.parameter_gradient) {
+                const auto& P = parameter_jacobians_[k];
+                const Eigen::Map<const Eigen::RowVectorXd> lx(lambda_.x.data(), static_cast<Eigen::Index>(n));
+                const Eigen::Map<const Eigen::RowVectorXd> lv(lambda_.v.data(), static_cast<Eigen::Index>(n));
+                dtheta += (lx * P.dx + lv * P.dv).transpose();
+            }
             jacobians_[k].apply_transpose(lambda_, scratch_);
             std::swap(lambda_, scratch_);
             seed(k, states_[k], lambda_);
@@ -115,6 +124,7 @@ private:
     Model model_;
     Road road_;
     Integrator integrator_;
+    RolloutOptions options_;
     double t0_ = 0.0;
     Leaders<double> leaders_;
     std::vector<TrafficState<double>> states_;

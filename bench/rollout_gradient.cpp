@@ -1,0 +1,157 @@
+// Reverse mode through a rollout: the gradient of the sum of final speeds with respect to the
+// initial state over T = 100 explicit-Euler IDM steps on a ring, N = 512 and 4096.
+//
+//   forward_rollout    100 plain steps (the cost to compare against)
+//   record             Rollout::run: 100 steps that also store each StepJacobian
+//   vjp_chain          the backward pass alone: 100 StepJacobian::apply_transpose
+//   gradient           record + backward: what a user pays for ∂Φ/∂s_0
+//   gradient_params    the same with the 7 IDM parameters' gradient as well
+//   dual_gradient      forward mode: 2N/8 passes of the rollout with Dual<double, 8>
+//
+// A first run outside the timed loop touches every buffer, so page faults are not measured.
+
+#include <benchmark/benchmark.h>
+
+#include <cstddef>
+
+#include <traad/traad.hpp>
+
+namespace {
+
+constexpr std::size_t kSteps = 100;
+
+struct Setup {
+    traad::Idm<> idm{traad::IdmParameters<>::flow_highway()};
+    traad::RingRoad ring;
+    traad::ExplicitEuler euler{0.1};
+    traad::TrafficState<double> initial;
+
+    explicit Setup(std::size_t n) : ring(260.0 / 22.0 * static_cast<double>(n)) {
+        auto s = ring.evenly_spaced(n, 4.0);
+        for (std::size_t i = 0; i < n; i += 7) s.x[i] += 0.5;
+        traad::Simulation sim{idm, ring, euler, s};
+        sim.run(1500);
+        initial = sim.state();
+    }
+    traad::TrafficState<double> final_speed_weights() const {
+        traad::TrafficState<double> g(initial.size());
+        for (auto& w : g.v) w = 1.0;
+        return g;
+    }
+};
+
+void items(benchmark::State& state, std::size_t n) {
+    state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * n * kSteps));
+}
+
+void forward_rollout(benchmark::State& state) {
+    const Setup s(static_cast<std::size_t>(state.range(0)));
+    traad::TrafficState<double> a = s.initial, b;
+    traad::Leaders<double> ws;
+    for (auto _ : state) {
+        a = s.initial;
+        for (std::size_t k = 0; k < kSteps; ++k) {
+            traad::step(s.idm, s.ring, s.euler, a, 0.1 * static_cast<double>(k), b, ws);
+            std::swap(a, b);
+        }
+        benchmark::DoNotOptimize(a.v.data());
+        benchmark::ClobberMemory();
+    }
+    items(state, s.initial.size());
+}
+
+void record(benchmark::State& state) {
+    const Setup s(static_cast<std::size_t>(state.range(0)));
+    traad::Rollout rollout{s.idm, s.ring, s.euler, traad::RolloutOptions{false, false}};
+    rollout.run(s.initial, kSteps);
+    for (auto _ : state) {
+        rollout.run(s.initial, kSteps);
+        benchmark::ClobberMemory();
+    }
+    items(state, s.initial.size());
+}
+
+void vjp_chain(benchmark::State& state) {
+    const Setup s(static_cast<std::size_t>(state.range(0)));
+    traad::Rollout rollout{s.idm, s.ring, s.euler, traad::RolloutOptions{false, false}};
+    rollout.run(s.initial, kSteps);
+    const auto g = s.final_speed_weights();
+    for (auto _ : state) {
+        auto grad = rollout.gradient_of_final(g);
+        benchmark::DoNotOptimize(grad.initial_state.v.data());
+    }
+    items(state, s.initial.size());
+}
+
+void gradient(benchmark::State& state) {
+    const Setup s(static_cast<std::size_t>(state.range(0)));
+    traad::Rollout rollout{s.idm, s.ring, s.euler, traad::RolloutOptions{false, false}};
+    rollout.run(s.initial, kSteps);
+    const auto g = s.final_speed_weights();
+    for (auto _ : state) {
+        rollout.run(s.initial, kSteps);
+        auto grad = rollout.gradient_of_final(g);
+        benchmark::DoNotOptimize(grad.initial_state.v.data());
+    }
+    items(state, s.initial.size());
+}
+
+void gradient_params(benchmark::State& state) {
+    const Setup s(static_cast<std::size_t>(state.range(0)));
+    traad::Rollout rollout{s.idm, s.ring, s.euler};
+    rollout.run(s.initial, kSteps);
+    const auto g = s.final_speed_weights();
+    for (auto _ : state) {
+        rollout.run(s.initial, kSteps);
+        auto grad = rollout.gradient_of_final(g);
+        benchmark::DoNotOptimize(grad.parameters.data());
+    }
+    items(state, s.initial.size());
+}
+
+void dual_gradient(benchmark::State& state) {
+    constexpr int K = 8;
+    using D = traad::Dual<double, K>;
+    const Setup s(static_cast<std::size_t>(state.range(0)));
+    const std::size_t n = s.initial.size();
+    traad::TrafficState<D> a(n), b(n);
+    traad::Leaders<D> ws;
+    traad::TrafficState<double> grad(n);
+    for (auto _ : state) {
+        for (std::size_t first = 0; first < 2 * n; first += K) {  // columns of the 2N inputs
+            for (std::size_t i = 0; i < n; ++i) {
+                a.x[i] = D(s.initial.x[i]);
+                a.v[i] = D(s.initial.v[i]);
+            }
+            for (std::size_t c = first; c < first + K && c < 2 * n; ++c)
+                (c % 2 == 0 ? a.x[c / 2] : a.v[c / 2]).d[c - first] = 1.0;
+            for (std::size_t k = 0; k < kSteps; ++k) {
+                s.euler.advance(s.idm, s.ring, a, 0.1 * static_cast<double>(k), b, ws);
+                std::swap(a, b);
+            }
+            for (std::size_t c = first; c < first + K && c < 2 * n; ++c) {
+                double sum = 0.0;
+                for (std::size_t i = 0; i < n; ++i) sum += a.v[i].d[c - first];
+                (c % 2 == 0 ? grad.x[c / 2] : grad.v[c / 2]) = sum;
+            }
+        }
+        benchmark::DoNotOptimize(grad.v.data());
+    }
+    items(state, n);
+}
+
+void sizes(benchmark::internal::Benchmark* b) {
+    b->Arg(512)->Arg(4096)->Unit(benchmark::kMicrosecond);
+}
+
+}  // namespace
+
+BENCHMARK(forward_rollout)->Apply(sizes);
+BENCHMARK(record)->Apply(sizes);
+BENCHMARK(vjp_chain)->Apply(sizes);
+BENCHMARK(gradient)->Apply(sizes);
+BENCHMARK(gradient_params)->Apply(sizes);
+BENCHMARK(dual_gradient)->Arg(512)->Unit(benchmark::kMillisecond);
+BENCHMARK(dual_gradient)->Arg(4096)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+BENCHMARK_MAIN();
