@@ -3,7 +3,9 @@
 #   make demo            deps, Release build, run the ring_waves example from the repo root (-> out/)
 #   make test            deps, Release (-O2, assertions on) build of everything, ctest
 #   make test-sanitize   deps, Debug -O1 build with ASan + UBSan, ctest
-#   make bench           deps, Release -march=native build of bench/, then bench/run.sh <build dir>
+#   make bench           deps (+ python3-torch), Release -march=native build of bench/, then
+#                        bench/run.sh <build dir>: JSON in bench/results/, docs/benchmarks.md and
+#                        docs/img/ regenerated (BENCH_QUICK=1 make bench for a short run)
 #   make clean           remove the build trees
 #
 # Re-running any target is idempotent and incremental. Override on the command line, e.g.
@@ -28,7 +30,7 @@ DEMO_ARGS      ?=
 .PHONY: help deps configure build demo test configure-sanitize test-sanitize configure-bench bench clean
 
 help:
-	@sed -n '3,8p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,10p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -58,19 +60,15 @@ test-sanitize: configure-sanitize
 	$(CMAKE) --build $(SANITIZE_BUILD) -j $(JOBS)
 	$(CTEST) --test-dir $(SANITIZE_BUILD) --output-on-failure -j $(JOBS) $(CTEST_ARGS)
 
-configure-bench: deps
+configure-bench:
+	./scripts/install-deps.sh --bench
 	$(CMAKE) -S . -B $(BENCH_BUILD) -G $(GENERATOR) -DCMAKE_BUILD_TYPE=Release \
 	  -DTRAAD_BUILD_BENCHMARKS=ON -DTRAAD_NATIVE=ON \
 	  -DTRAAD_BUILD_TESTS=OFF -DTRAAD_BUILD_EXAMPLES=OFF $(CMAKE_ARGS)
 
 bench: configure-bench
 	$(CMAKE) --build $(BENCH_BUILD) -j $(JOBS)
-	@if [ -f bench/run.sh ]; then \
-	  echo "bash bench/run.sh $(abspath $(BENCH_BUILD))"; \
-	  bash bench/run.sh $(abspath $(BENCH_BUILD)); \
-	else \
-	  echo "bench: no bench/run.sh yet; programs are in $(BENCH_BUILD)/bench/"; \
-	fi
+	bash bench/run.sh $(abspath $(BENCH_BUILD))
 
 clean:
 	rm -rf $(BUILD) $(SANITIZE_BUILD) $(BENCH_BUILD)

@@ -20,15 +20,7 @@
 
 #include <traad/traad.hpp>
 
-// AutoDiffScalar mixes with double parameters like a traad::Dual does.
-template <class V>
-struct traad::promote<Eigen::AutoDiffScalar<V>, double> {
-    using type = Eigen::AutoDiffScalar<V>;
-};
-template <class V>
-struct traad::promote<double, Eigen::AutoDiffScalar<V>> {
-    using type = Eigen::AutoDiffScalar<V>;
-};
+#include "eigen_autodiff_adapter.hpp"
 
 namespace {
 
@@ -52,8 +44,8 @@ struct Inputs {
     }
 };
 
-// One step of the whole state in AutoDiffScalar<Deriv>, seeded by `seed(j, derivative of x_j,
-// derivative of v_j)`, then the blocks read back by `read(i, x'_i, v'_i)`.
+// One step of the whole state in AutoDiffScalar<VectorXd>, seeded by `seed(j, derivative of
+// x_j, derivative of v_j)`, then the blocks read back by `read(i, x'_i, v'_i)`.
 template <class AD, class Seed, class Read>
 void eigen_step(const Inputs& in, const traad::TrafficState<double>& s, traad::TrafficState<AD>& a,
                 traad::TrafficState<AD>& b, traad::Leaders<AD>& ws, Seed&& seed, Read&& read) {
@@ -69,42 +61,13 @@ void eigen_step(const Inputs& in, const traad::TrafficState<double>& s, traad::T
 }
 
 void eigen_coloured(benchmark::State& state) {
-    using AD = Eigen::AutoDiffScalar<Eigen::Matrix<double, 4, 1>>;
     const auto n = static_cast<std::size_t>(state.range(0));
     const Inputs in(n);
-    traad::TrafficState<AD> a, b;
-    traad::Leaders<AD> ws;
-    traad::Leaders<double> probe;
-    traad::jacobian::LeaderColouring colouring;
+    traad::bench::EigenColouredJacobian<> eigen;
     traad::StepJacobian<double> J;
-    J.resize(n);
     std::size_t k = 0;
     for (auto _ : state) {
-        const auto& s = in.states[k++ % kStates];
-        in.ring.leaders(s, 0.0, probe);
-        colouring.update(probe.index);
-        eigen_step<AD>(
-            in, s, a, b, ws,
-            [&](std::size_t j, auto& dx, auto& dv) {
-                const auto c = static_cast<Eigen::Index>(colouring.colour(j));
-                dx.setZero();
-                dv.setZero();
-                dx[2 * c] = 1.0;
-                dv[2 * c + 1] = 1.0;
-            },
-            [&](std::size_t i, const AD& x, const AD& v) {
-                const auto c = static_cast<Eigen::Index>(colouring.colour(i));
-                const auto l = static_cast<std::size_t>(probe.index[i]);
-                const auto cl = static_cast<Eigen::Index>(colouring.colour(l));
-                J.xx[i] = x.derivatives()[2 * c];
-                J.xv[i] = x.derivatives()[2 * c + 1];
-                J.vx[i] = v.derivatives()[2 * c];
-                J.vv[i] = v.derivatives()[2 * c + 1];
-                J.lxx[i] = x.derivatives()[2 * cl];
-                J.lxv[i] = x.derivatives()[2 * cl + 1];
-                J.lvx[i] = v.derivatives()[2 * cl];
-                J.lvv[i] = v.derivatives()[2 * cl + 1];
-            });
+        eigen(in.idm, in.ring, in.euler, in.states[k++ % kStates], J);
         benchmark::DoNotOptimize(J.vv.data());
         benchmark::ClobberMemory();
     }

@@ -77,6 +77,71 @@ def step_jacobian_section(table) -> list[str]:
     return out
 
 
+def ratio(r: float) -> str:
+    return f"{r:,.0f}" if r >= 100 else f"{r:.2f}"
+
+
+def rows(path: pathlib.Path):
+    """name -> ns for every benchmark in a JSON file (empty when the file is missing)."""
+    if not path.exists():
+        return {}
+    scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}
+    return {b["name"]: b["real_time"] * scale[b["time_unit"]] for b in json.loads(path.read_text())["benchmarks"]
+            if b.get("run_type", "iteration") == "iteration"}
+
+
+def peers_section(step, eigen, torch) -> list[str]:
+    sizes = [8, 64, 512, 4096]
+    entries = [("traad Analytic", step, "analytic/{}"), ("traad Dual", step, "dual/{}"),
+               ("traad ColouredDual", step, "coloured_dual/{}"),
+               ("Eigen AutoDiffScalar, same colouring", eigen, "eigen_coloured/{}"),
+               ("Eigen AutoDiffScalar, 2N directions", eigen, "eigen_dense/{}"),
+               ("PyTorch `jacobian(vectorize=True)`", torch, "torch_jacobian/{}")]
+    out = ["| method | " + " | ".join(f"N = {n}" for n in sizes) + " |", "|---|" + "---|" * len(sizes)]
+    for label, src, pat in entries:
+        out.append(f"| {label} | " + " | ".join(fmt(src[pat.format(n)]) if pat.format(n) in src else "—"
+                                               for n in sizes) + " |")
+    out += ["", "| ratio (same run) | " + " | ".join(f"N = {n}" for n in sizes) + " |", "|---|" + "---|" * len(sizes)]
+    for label, (a, pa), (b, pb) in [
+            ("PyTorch / traad Analytic", (torch, "torch_jacobian/{}"), (step, "analytic/{}")),
+            ("Eigen coloured / traad ColouredDual", (eigen, "eigen_coloured/{}"), (step, "coloured_dual/{}")),
+            ("Eigen coloured / traad Dual", (eigen, "eigen_coloured/{}"), (step, "dual/{}")),
+            ("Eigen 2N directions / traad Dual", (eigen, "eigen_dense/{}"), (step, "dual/{}"))]:
+        cells = []
+        for n in sizes:
+            ka, kb = pa.format(n), pb.format(n)
+            cells.append(ratio(a[ka] / b[kb]) if ka in a and kb in b else "—")
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    return out
+
+
+def rollout_section(roll, torch) -> list[str]:
+    out = ["Default `Rollout` (states stored, J_k recomputed in the backward pass) and with",
+           "`store_jacobians` (J_k kept from the forward pass).", "",
+           "| N | forward rollout | record | backward (VJP chain) | record + backward | stored: record | "
+           "stored: backward | stored: total | with 7 parameters | dual forward mode | PyTorch forward | "
+           "PyTorch forward + `backward()` |", "|---|" + "---|" * 11]
+    for n in (512, 4096):
+        def g(src, key):
+            return fmt(src[key]) if key in src else "—"
+        out.append(f"| {n} | {g(roll, f'forward_rollout/{n}')} | {g(roll, f'record/{n}')} | {g(roll, f'vjp_chain/{n}')} | "
+                   f"{g(roll, f'gradient/{n}')} | {g(roll, f'record_stored/{n}')} | {g(roll, f'vjp_chain_stored/{n}')} | "
+                   f"{g(roll, f'gradient_stored/{n}')} | {g(roll, f'gradient_params/{n}')} | "
+                   f"{g(roll, next((k for k in roll if k.startswith(f'dual_gradient/{n}')), ''))} | "
+                   f"{g(torch, f'torch_rollout_forward/{n}')} | {g(torch, f'torch_rollout_gradient/{n}')} |")
+    out += ["", "| ratio (same run) | N = 512 | N = 4096 |", "|---|---|---|"]
+    for label, (a, ka), (b, kb) in [
+            ("backward / forward rollout", (roll, "vjp_chain/{}"), (roll, "forward_rollout/{}")),
+            ("stored: backward / forward rollout", (roll, "vjp_chain_stored/{}"), (roll, "forward_rollout/{}")),
+            ("record + backward / forward rollout", (roll, "gradient/{}"), (roll, "forward_rollout/{}")),
+            ("PyTorch forward + backward() / traad record + backward", (torch, "torch_rollout_gradient/{}"),
+             (roll, "gradient/{}"))]:
+        cells = [ratio(a[ka.format(n)] / b[kb.format(n)]) if ka.format(n) in a and kb.format(n) in b else "—"
+                 for n in (512, 4096)]
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    return out
+
+
 def main() -> None:
     results = pathlib.Path(sys.argv[1])
     dst = pathlib.Path(sys.argv[2])
@@ -106,6 +171,23 @@ def main() -> None:
         ]
         lines += step_jacobian_section(table)
         lines += ["", f"Run at {context.get('date', '?')}, {context.get('mhz_per_cpu', '?')} MHz."]
+    step, eigen, torch = rows(sj), rows(results / "eigen_autodiff_step.json"), rows(results / "torch.json")
+    lines += ["", "## Against the tools a user would pick instead", "",
+              "The same step and Jacobian with Eigen's forward mode (`unsupported/Eigen/AutoDiff`, run through",
+              "traad's generic `ExplicitEuler::advance`, `bench/eigen_autodiff_step.cpp`) and with PyTorch",
+              "autograd (`bench/torch_idm.py`, one thread, `GLIBC_TUNABLES=glibc.malloc.hugetlb=1`). That all",
+              "of them compute the same Jacobian is a test (`tests/peers/`, `peers_torch_agreement`).", ""]
+    lines += peers_section(step, eigen, torch)
+    lines += ["", "## The paper's figure: runtime over the number of iterations", "",
+              "`bench/paper_runtime.cpp` (and the `total/torch` entries of `bench/torch_idm.py`) time I cold",
+              "iterations of one step plus its Jacobian; `bench/plot_runtime.py` draws them. Dashed lines are",
+              "extrapolated from the per-step time where the run would take too long (the O(N²) methods).", "",
+              "![runtime over iterations](img/runtime_vs_iterations.png)", "",
+              "![cost per step over N](img/runtime_vs_n.png)", ""]
+    roll = rows(results / "rollout_gradient.json")
+    lines += ["## Reverse mode through a rollout (`bench/rollout_gradient.cpp`)", "",
+              "Gradient of the sum of final speeds with respect to the initial state over T = 100 steps.", ""]
+    lines += rollout_section(roll, torch)
     dst.write_text("\n".join(lines) + "\n")
     print(f"wrote {dst}")
 

@@ -2,10 +2,11 @@
 // initial state over T = 100 explicit-Euler IDM steps on a ring, N = 512 and 4096.
 //
 //   forward_rollout    100 plain steps (the cost to compare against)
-//   record             Rollout::run: 100 steps that also store each StepJacobian
-//   vjp_chain          the backward pass alone: 100 StepJacobian::apply_transpose
+//   record             Rollout::run: 100 steps storing the states (the default)
+//   vjp_chain          its backward pass: per step J_k recomputed from s_k, then J_kᵀ λ
 //   gradient           record + backward: what a user pays for ∂Φ/∂s_0
 //   gradient_params    the same with the 7 IDM parameters' gradient as well
+//   *_stored           the same with RolloutOptions::store_jacobians (J_k kept, not recomputed)
 //   dual_gradient      forward mode: 2N/8 passes of the rollout with Dual<double, 8>
 //
 // A first run outside the timed loop touches every buffer, so page faults are not measured.
@@ -40,6 +41,14 @@ struct Setup {
     }
 };
 
+traad::RolloutOptions options(bool parameters, bool store = false) {
+    traad::RolloutOptions o;
+    o.parameter_gradient = parameters;
+    o.check_collisions = false;
+    o.store_jacobians = store;
+    return o;
+}
+
 void items(benchmark::State& state, std::size_t n) {
     state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * n * kSteps));
 }
@@ -60,9 +69,10 @@ void forward_rollout(benchmark::State& state) {
     items(state, s.initial.size());
 }
 
+template <bool Store>
 void record(benchmark::State& state) {
     const Setup s(static_cast<std::size_t>(state.range(0)));
-    traad::Rollout rollout{s.idm, s.ring, s.euler, traad::RolloutOptions{false, false}};
+    traad::Rollout rollout{s.idm, s.ring, s.euler, options(false, Store)};
     rollout.run(s.initial, kSteps);
     for (auto _ : state) {
         rollout.run(s.initial, kSteps);
@@ -71,9 +81,10 @@ void record(benchmark::State& state) {
     items(state, s.initial.size());
 }
 
+template <bool Store>
 void vjp_chain(benchmark::State& state) {
     const Setup s(static_cast<std::size_t>(state.range(0)));
-    traad::Rollout rollout{s.idm, s.ring, s.euler, traad::RolloutOptions{false, false}};
+    traad::Rollout rollout{s.idm, s.ring, s.euler, options(false, Store)};
     rollout.run(s.initial, kSteps);
     const auto g = s.final_speed_weights();
     for (auto _ : state) {
@@ -83,9 +94,10 @@ void vjp_chain(benchmark::State& state) {
     items(state, s.initial.size());
 }
 
+template <bool Store>
 void gradient(benchmark::State& state) {
     const Setup s(static_cast<std::size_t>(state.range(0)));
-    traad::Rollout rollout{s.idm, s.ring, s.euler, traad::RolloutOptions{false, false}};
+    traad::Rollout rollout{s.idm, s.ring, s.euler, options(false, Store)};
     rollout.run(s.initial, kSteps);
     const auto g = s.final_speed_weights();
     for (auto _ : state) {
@@ -98,7 +110,7 @@ void gradient(benchmark::State& state) {
 
 void gradient_params(benchmark::State& state) {
     const Setup s(static_cast<std::size_t>(state.range(0)));
-    traad::Rollout rollout{s.idm, s.ring, s.euler};
+    traad::Rollout rollout{s.idm, s.ring, s.euler, options(true)};
     rollout.run(s.initial, kSteps);
     const auto g = s.final_speed_weights();
     for (auto _ : state) {
@@ -147,9 +159,12 @@ void sizes(benchmark::internal::Benchmark* b) {
 }  // namespace
 
 BENCHMARK(forward_rollout)->Apply(sizes);
-BENCHMARK(record)->Apply(sizes);
-BENCHMARK(vjp_chain)->Apply(sizes);
-BENCHMARK(gradient)->Apply(sizes);
+BENCHMARK(record<false>)->Name("record")->Apply(sizes);
+BENCHMARK(vjp_chain<false>)->Name("vjp_chain")->Apply(sizes);
+BENCHMARK(gradient<false>)->Name("gradient")->Apply(sizes);
+BENCHMARK(record<true>)->Name("record_stored")->Apply(sizes);
+BENCHMARK(vjp_chain<true>)->Name("vjp_chain_stored")->Apply(sizes);
+BENCHMARK(gradient<true>)->Name("gradient_stored")->Apply(sizes);
 BENCHMARK(gradient_params)->Apply(sizes);
 BENCHMARK(dual_gradient)->Arg(512)->Unit(benchmark::kMillisecond);
 BENCHMARK(dual_gradient)->Arg(4096)->Unit(benchmark::kMillisecond)->Iterations(1);

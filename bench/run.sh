@@ -20,4 +20,17 @@ for exe in "$build"/bench/*; do
   echo "== $name (min time ${min_time} s)"
   "$exe" --benchmark_min_time="$min_time" --benchmark_out="$results/$name.json" --benchmark_out_format=json
 done
+
+# The paper's own baseline: PyTorch autograd on the same step (python3-torch, installed by
+# `make bench`). glibc's huge pages make PyTorch several times faster on these VMs.
+if /usr/bin/python3 -c "import torch" 2>/dev/null; then
+  echo "== torch_idm.py"
+  quick_flag=""
+  [ "${BENCH_QUICK:-0}" = 1 ] && quick_flag="--quick"
+  GLIBC_TUNABLES=glibc.malloc.hugetlb=1 /usr/bin/python3 "$here/torch_idm.py" "$results/torch.json" $quick_flag
+else
+  echo "== PyTorch not installed: skipping the torch baseline"
+fi
+
+/usr/bin/python3 "$here/plot_runtime.py" "$results" "$here/../docs/img"
 /usr/bin/python3 "$here/report.py" "$results" "$here/../docs/benchmarks.md"

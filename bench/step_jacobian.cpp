@@ -80,7 +80,9 @@ void dense_analytic(benchmark::State& state) {
     traad::jacobian::Analytic policy;
     traad::StepJacobian<double> J;
     traad::TrafficState<double> out;
-    Eigen::MatrixXd dense(2 * static_cast<Eigen::Index>(n), 2 * static_cast<Eigen::Index>(n));
+    Eigen::MatrixXd dense;
+    J.resize(n);
+    J.to_dense(dense);  // touch the 4N² doubles once, so page faults are not what is timed
     std::size_t k = 0;
     for (auto _ : state) {
         traad::step(in.idm, in.ring, in.euler, in.states[k++ % kStates], 0.0, out, J, policy);

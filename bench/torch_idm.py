@@ -70,11 +70,21 @@ def main() -> None:
         step = lambda z: ring_step(z, ring_length)  # noqa: E731
         per, calls = time_per_call(lambda: step(q), budget, 100000)
         results.append({"name": f"torch_forward/{n}", "real_time": per * 1e9, "time_unit": "ns", "iterations": calls})
+        jac = lambda: torch.autograd.functional.jacobian(step, q, vectorize=True)  # noqa: E731
         if n <= 512 or not quick:
-            per, calls = time_per_call(
-                lambda: torch.autograd.functional.jacobian(step, q, vectorize=True), budget, 10000)
+            per, calls = time_per_call(jac, budget, 10000)
             results.append({"name": f"torch_jacobian/{n}", "real_time": per * 1e9, "time_unit": "ns",
                             "iterations": calls})
+            # The paper's figure: the total of I cold iterations, run while it fits the budget.
+            for iterations in (1, 10, 100, 1000, 10000):
+                if iterations * per > 4 * budget:
+                    break
+                start = time.perf_counter()
+                for _ in range(iterations):
+                    jac()
+                total = time.perf_counter() - start
+                results.append({"name": f"total/torch/{n}/{iterations}", "real_time": total * 1e3,
+                                "time_unit": "ms", "iterations": 1})
         print(f"N = {n}: done", file=sys.stderr)
 
     for n in (512, 4096):

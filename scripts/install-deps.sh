@@ -2,6 +2,9 @@
 # Installs the Debian packages that building, testing and benchmarking traad need.
 # Idempotent: packages already present are not touched and apt is not called at all.
 # Works as root or through sudo.
+#
+#   scripts/install-deps.sh           build, test, demo and the C++ benchmarks
+#   scripts/install-deps.sh --bench   also python3-torch, the PyTorch baseline of `make bench`
 set -euo pipefail
 
 packages=(
@@ -9,6 +12,12 @@ packages=(
   libeigen3-dev libsundials-dev doctest-dev libbenchmark-dev
   python3 python3-matplotlib python3-numpy
 )
+for arg in "$@"; do
+  case "$arg" in
+    --bench) packages+=(python3-torch) ;;
+    *) echo "install-deps: unknown option $arg (expected --bench)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do

@@ -116,3 +116,18 @@ add_test(NAME consumer_add_subdirectory
     "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_add_subdirectory"
     -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake")
 set_tests_properties(consumer_add_subdirectory PROPERTIES LABELS consumer TIMEOUT 300)
+
+# ---------------------------------------------------------------------------------------------
+# PyTorch agreement (bench/torch_agreement.py): after traad_tests_peers has written the state and
+# Jacobian, PyTorch autograd must reproduce them; skipped (exit 77) where python3-torch is absent.
+# ---------------------------------------------------------------------------------------------
+if(TARGET traad_tests_peers AND NOT TRAAD_TEST_DISCOVERY)
+  find_program(TRAAD_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  if(TRAAD_PYTHON3)
+    set_tests_properties(traad_tests_peers PROPERTIES FIXTURES_SETUP peers_export)
+    add_test(NAME peers_torch_agreement
+      COMMAND "${TRAAD_PYTHON3}" "${PROJECT_SOURCE_DIR}/bench/torch_agreement.py" "${CMAKE_CURRENT_BINARY_DIR}")
+    set_tests_properties(peers_torch_agreement PROPERTIES
+      FIXTURES_REQUIRED peers_export SKIP_RETURN_CODE 77 LABELS peers TIMEOUT 300)
+  endif()
+endif()

@@ -39,11 +39,22 @@ void check_gradients(const Road& road, const traad::TrafficState<double>& s0, st
     auto p = traad::IdmParameters<>::flow_highway();
     p.floor_interaction = floor;
     const std::size_t n = s0.size();
+    auto objective_gradient = [&](std::size_t k, const traad::TrafficState<double>&, traad::TrafficState<double>& g) {
+        for (std::size_t i = 0; i < n; ++i) g.v[i] += 1.0 / static_cast<double>(n) + (k == steps ? 1.0 : 0.0);
+    };
     traad::Rollout rollout{traad::Idm<>{p}, road, traad::ExplicitEuler{dt}};
     rollout.run(s0, steps);
-    const auto grad = rollout.gradient_of_sum([&](std::size_t k, const traad::TrafficState<double>&, traad::TrafficState<double>& g) {
-        for (std::size_t i = 0; i < n; ++i) g.v[i] += 1.0 / static_cast<double>(n) + (k == steps ? 1.0 : 0.0);
-    });
+    const auto grad = rollout.gradient_of_sum(objective_gradient);
+
+    // Storing the Jacobians instead of recomputing them gives bit-identical gradients.
+    traad::RolloutOptions store;
+    store.store_jacobians = true;
+    traad::Rollout stored{traad::Idm<>{p}, road, traad::ExplicitEuler{dt}, store};
+    stored.run(s0, steps);
+    const auto grad_stored = stored.gradient_of_sum(objective_gradient);
+    CHECK(grad_stored.initial_state.x == grad.initial_state.x);
+    CHECK(grad_stored.initial_state.v == grad.initial_state.v);
+    CHECK(grad_stored.parameters == grad.parameters);
 
     // Forward mode: two state directions u0, u1 and the seven parameters.
     traad::TrafficState<D> s(n), next;

@@ -52,8 +52,9 @@ public:
     VehicleUpdate<S> vehicle_step(const Kernel& kernel, const S& x, const S& v, const S& spacing,
                                   const S& v_lead) const {
         const S a = kernel.acceleration(v, v_lead, S(spacing - kernel.length));
-        // Explicit S(...): expression-template scalars (Eigen's AutoDiffScalar) must not leak out.
-        return {S(x + v * dt_), detail::max_of(S{}, S(v + a * dt_))};  // ties keep the clipped branch
+        // S(...) and S(0.0), never S{}: expression-template scalars (Eigen's AutoDiffScalar) must
+        // not leak out, and their default constructor leaves the value uninitialised.
+        return {S(x + v * dt_), detail::max_of(S(0.0), S(v + a * dt_))};  // ties keep the clipped branch
     }
 
     /// One step from `in` at time t (s) into `out`, for any scalar S (double or a dual).

@@ -100,14 +100,14 @@ struct IdmKernel {
     promote_t<S, T> power_minus_one(const S& r) const {
         using R = promote_t<S, T>;
         if constexpr (Exp > 1) {
-            return R{} + detail::ipow<Exp - 1>(r);
+            return R(detail::ipow<Exp - 1>(r));
         } else if constexpr (Exp == 1) {
-            return R{} + 1.0;
+            return R(1.0);
         } else if constexpr (Exp == 0) {
-            return delta_int == 1 ? R{} + 1.0 : R{} + detail::ipow(r, delta_int - 1);
+            return delta_int == 1 ? R(1.0) : R(detail::ipow(r, delta_int - 1));
         } else {
             using std::pow;
-            return R{} + pow(r, delta - 1.0);
+            return R(pow(r, delta - 1.0));
         }
     }
 
@@ -129,7 +129,7 @@ struct IdmKernel {
     promote_t<S, T> acceleration(const S& v, const S& v_lead, const S& gap) const {
         using R = promote_t<S, T>;
         R i = v * time_headway + v * (v - v_lead) * c;
-        if constexpr (Floor) i = detail::max_of(R{}, i);  // ties take the floor (first argument)
+        if constexpr (Floor) i = detail::max_of(R(0.0), i);  // ties take the floor (first argument)
         const R r = v * inv_v0;
         const R q = (s0 + i) * (1.0 / gap);
         return a * (1.0 - power_minus_one(r) * r - q * q);
@@ -170,7 +170,7 @@ struct IdmKernel {
         d[1] = -two_a_q_over_s * chi * v;
         d[2] = (1.0 - rd - q * q) + q * inv_gap * chi * closing;
         d[3] = a * q * inv_gap * chi * closing / b;
-        d[4] = value_of(r) > 0.0 ? R(-a * rd * log(r)) : R{};
+        d[4] = value_of(r) > 0.0 ? R(-a * rd * log(r)) : R(0.0);
         d[5] = -two_a_q_over_s;
         d[6] = -two_a_q_over_s * q;
         return d;

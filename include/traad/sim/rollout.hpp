@@ -1,13 +1,16 @@
 #pragma once
 /// \file
-/// `Rollout`: T steps that record what reverse mode needs (each step's `StepJacobian` J_k and
-/// parameter Jacobian P_k = ∂s_{k+1}/∂θ), and the gradient of a scalar objective of the
-/// trajectory with respect to the initial state and the model parameters by chaining VJPs:
+/// `Rollout`: T steps of a trajectory and the gradient of a scalar objective of it with respect
+/// to the initial state and the model parameters, by chaining VJPs of the step Jacobians J_k
+/// and the parameter Jacobians P_k = ∂s_{k+1}/∂θ:
 ///
 ///     Φ = Σ_k φ_k(s_k),   λ_T = ∂φ_T/∂s_T,   λ_k = J_kᵀ λ_{k+1} + ∂φ_k/∂s_k,
 ///     ∂Φ/∂s_0 = λ_0,      ∂Φ/∂θ = Σ_k P_kᵀ λ_{k+1}
 ///
-/// Cost O(N T) time and memory; no 2N×2N matrix is formed.
+/// By default only the states are stored and J_k, P_k are recomputed from s_k during the
+/// backward pass (16 bytes per vehicle and step instead of 52 or more, and faster once the
+/// stored Jacobians would not fit in cache); `RolloutOptions::store_jacobians` keeps them
+/// instead. Both give bit-identical gradients. Cost O(N T); no 2N×2N matrix is formed.
 
 #include <cstddef>
 #include <string>
@@ -29,13 +32,14 @@ namespace traad {
 /// (in the model's parameter order, e.g. `IdmParameter`).
 struct RolloutGradient {
     TrafficState<double> initial_state;  ///< ∂Φ/∂x_i(0), ∂Φ/∂v_i(0)
-    Eigen::VectorXd parameters;          ///< ∂Φ/∂θ_p
+    Eigen::VectorXd parameters;          ///< ∂Φ/∂θ_p (zeros without `parameter_gradient`)
 };
 
-/// What a `Rollout` records besides the step Jacobians.
+/// How a `Rollout` records and what its gradients include.
 struct RolloutOptions {
-    bool parameter_gradient = true;  ///< record P_k, so gradients include ∂Φ/∂θ (else zeros)
+    bool parameter_gradient = true;  ///< include ∂Φ/∂θ in gradients (else zeros, and cheaper)
     bool check_collisions = true;    ///< throw CollisionError after a step with a gap <= 0
+    bool store_jacobians = false;    ///< keep every J_k (and P_k) instead of recomputing them
 };
 
 /// Records a trajectory and back-propagates objectives through it.
@@ -45,32 +49,35 @@ public:
     Rollout(Model model, Road road, Integrator integrator, RolloutOptions options = {})
         : model_(std::move(model)), road_(std::move(road)), integrator_(std::move(integrator)), options_(options) {}
 
-    /// Runs `steps` steps from `initial` at time t0 (s), recording J_k and P_k. Throws
-    /// InvalidArgument for a bad initial state (nothing recorded) and CollisionError if two
-    /// vehicles overlap. Buffers are reused between runs of the same size.
+    /// Runs `steps` steps from `initial` at time t0 (s). Throws InvalidArgument for a bad
+    /// initial state (nothing recorded) and CollisionError if two vehicles overlap. Buffers
+    /// are reused between runs of the same size.
     void run(const TrafficState<double>& initial, std::size_t steps, double t0 = 0.0) {
         detail::require_finite("Rollout::run", "t0", t0);
         road_.validate(initial, value_of(model_.length()), t0, "Rollout::run: initial state");
+        const bool store = options_.store_jacobians;
         states_.resize(steps + 1);
-        jacobians_.resize(steps);
-        parameter_jacobians_.resize(options_.parameter_gradient ? steps : 0);
+        jacobians_.resize(store ? steps : 0);
+        parameter_jacobians_.resize(store && options_.parameter_gradient ? steps : 0);
         states_[0] = initial;
         t0_ = t0;
+        steps_ = steps;
         for (std::size_t k = 0; k < steps; ++k) {
-            const double t = time(k);
-            integrator_.advance_with_jacobian(model_, road_, states_[k], t, states_[k + 1], leaders_, jacobians_[k],
-                                              options_.parameter_gradient ? &parameter_jacobians_[k] : nullptr);
+            if (store)
+                integrator_.advance_with_jacobian(model_, road_, states_[k], time(k), states_[k + 1], leaders_,
+                                                  jacobians_[k],
+                                                  options_.parameter_gradient ? &parameter_jacobians_[k] : nullptr);
+            else
+                integrator_.advance(model_, road_, states_[k], time(k), states_[k + 1], leaders_);
             if (options_.check_collisions)
                 check_no_collision(road_, states_[k + 1], value_of(model_.length()), time(k + 1), leaders_);
         }
     }
 
     /// Number of recorded steps T.
-    std::size_t steps() const noexcept { return jacobians_.size(); }
+    std::size_t steps() const noexcept { return steps_; }
     /// s_0 … s_T.
     const std::vector<TrafficState<double>>& states() const noexcept { return states_; }
-    /// J_k = ∂s_{k+1}/∂s_k.
-    const std::vector<StepJacobian<double>>& jacobians() const noexcept { return jacobians_; }
     /// Time of state k, t0 + k·dt (s).
     double time(std::size_t k) const noexcept { return t0_ + static_cast<double>(k) * integrator_.dt(); }
 
@@ -97,17 +104,28 @@ private:
         if (states_.empty()) detail::throw_invalid("Rollout", "recorded steps", 0.0, "a call to run() first");
         const std::size_t n = states_.front().size();
         const std::size_t T = steps();
+        const bool with_parameters = options_.parameter_gradient;
         lambda_ = TrafficState<double>(n);
         seed(T, states_[T], lambda_);
         Eigen::VectorXd dtheta = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(Model::num_parameters));
         for (std::size_t k = T; k-- > 0;) {
-            if (options_.parameter_gradient) {
-                const auto& P = parameter_jacobians_[k];
+            const StepJacobian<double>* J = nullptr;
+            const ParameterJacobian<double>* P = nullptr;
+            if (options_.store_jacobians) {
+                J = &jacobians_[k];
+                if (with_parameters) P = &parameter_jacobians_[k];
+            } else {  // recompute J_k (and P_k) from s_k: the same code as a storing run
+                integrator_.advance_with_jacobian(model_, road_, states_[k], time(k), next_scratch_, leaders_,
+                                                  jacobian_scratch_, with_parameters ? &parameter_scratch_ : nullptr);
+                J = &jacobian_scratch_;
+                if (with_parameters) P = &parameter_scratch_;
+            }
+            if (P) {
                 const Eigen::Map<const Eigen::RowVectorXd> lx(lambda_.x.data(), static_cast<Eigen::Index>(n));
                 const Eigen::Map<const Eigen::RowVectorXd> lv(lambda_.v.data(), static_cast<Eigen::Index>(n));
-                dtheta += (lx * P.dx + lv * P.dv).transpose();
+                dtheta += (lx * P->dx + lv * P->dv).transpose();
             }
-            jacobians_[k].apply_transpose(lambda_, scratch_);
+            J->apply_transpose(lambda_, scratch_);
             std::swap(lambda_, scratch_);
             seed(k, states_[k], lambda_);
         }
@@ -126,11 +144,15 @@ private:
     Integrator integrator_;
     RolloutOptions options_;
     double t0_ = 0.0;
-    Leaders<double> leaders_;
+    std::size_t steps_ = 0;
     std::vector<TrafficState<double>> states_;
     std::vector<StepJacobian<double>> jacobians_;
     std::vector<ParameterJacobian<double>> parameter_jacobians_;
-    mutable TrafficState<double> lambda_, scratch_;
+    // Scratch of the backward pass (mutable: gradients are const queries of the recording).
+    mutable Leaders<double> leaders_;
+    mutable TrafficState<double> lambda_, scratch_, next_scratch_;
+    mutable StepJacobian<double> jacobian_scratch_;
+    mutable ParameterJacobian<double> parameter_scratch_;
 };
 
 }  // namespace traad

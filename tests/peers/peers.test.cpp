@@ -1,0 +1,57 @@
+// The benchmarks compare traad with the tools a user would pick instead; here those peers are
+// first checked to compute the same numbers. Eigen's AutoDiffScalar (coloured and dense) must
+// reproduce the Analytic step Jacobian to round-off; the state and the dense Jacobian are
+// written for bench/torch_agreement.py, which checks PyTorch's autograd on the same step.
+
+#include <doctest/doctest.h>
+
+#include <cstddef>
+#include <fstream>
+
+#include <Eigen/Core>
+
+#include <traad/traad.hpp>
+
+#include "../../bench/eigen_autodiff_adapter.hpp"
+#include "support/scenarios.hpp"
+
+TEST_CASE("Eigen AutoDiffScalar with traad's colouring reproduces the Analytic Jacobian") {
+    const traad::Idm<> idm{traad::IdmParameters<>::flow_highway()};
+    const traad::ExplicitEuler euler{0.1};
+    for (std::size_t n : {2u, 8u, 64u}) {
+        auto sc = traad::test::random_scenario(n, 21);
+        const traad::RingRoad ring{sc.ring_length};
+        traad::test::keep_away_from_clip(sc.state, ring, idm, 0.1);
+        traad::StepJacobian<double> analytic, eigen;
+        traad::TrafficState<double> next;
+        traad::step(idm, ring, euler, sc.state, 0.0, next, analytic, traad::jacobian::Analytic{});
+        traad::bench::EigenColouredJacobian<> peer;
+        peer(idm, ring, euler, sc.state, eigen);
+        const Eigen::MatrixXd a = analytic.to_dense();
+        CHECK((a - eigen.to_dense()).cwiseAbs().maxCoeff() <= 1e-12 * traad::test::scale_of(a));
+    }
+}
+
+TEST_CASE("The state and Jacobian exported for the PyTorch agreement check") {
+    // The same ring and state shape as bench/torch_idm.py: N = 16 vehicles at 260/22 m each.
+    const std::size_t n = 16;
+    const traad::RingRoad ring{260.0 / 22.0 * static_cast<double>(n)};
+    auto s = ring.evenly_spaced(n, 4.0);
+    for (std::size_t i = 0; i < n; i += 7) s.x[i] += 0.5;
+    const traad::Idm<> idm{traad::IdmParameters<>::flow_highway()};
+    traad::Simulation sim{idm, ring, traad::ExplicitEuler{0.1}, s};
+    sim.run(200);
+    traad::StepJacobian<double> J;
+    traad::TrafficState<double> next;
+    traad::step(idm, ring, traad::ExplicitEuler{0.1}, sim.state(), 0.0, next, J, traad::jacobian::Analytic{});
+    const Eigen::MatrixXd D = J.to_dense();
+    std::ofstream state("peers_state.csv"), jac("peers_jacobian.csv");
+    state.precision(17);
+    jac.precision(17);
+    state << ring.length() << '\n';
+    for (std::size_t i = 0; i < n; ++i) state << sim.state().x[i] << ',' << sim.state().v[i] << '\n';
+    for (Eigen::Index r = 0; r < D.rows(); ++r)
+        for (Eigen::Index c = 0; c < D.cols(); ++c) jac << D(r, c) << (c + 1 < D.cols() ? ',' : '\n');
+    CHECK(state.good());
+    CHECK(jac.good());
+}
