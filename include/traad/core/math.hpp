@@ -57,4 +57,16 @@ S max_of(const S& a, const S& b) {
     }
 }
 
+/// min(a, b) by value with the library's kink rule (ties take the first argument), for
+/// doubles and duals alike; see `max_of`.
+template <class S>
+S min_of(const S& a, const S& b) {
+    if constexpr (std::is_arithmetic_v<S>) {
+        return b < a ? b : a;
+    } else {
+        using std::min;
+        return min(a, b);
+    }
+}
+
 }  // namespace traad::detail

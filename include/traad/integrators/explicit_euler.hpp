@@ -22,18 +22,12 @@
 #include "traad/core/errors.hpp"
 #include "traad/core/math.hpp"
 #include "traad/core/state.hpp"
+#include "traad/integrators/vehicle_update.hpp"
 #include "traad/jacobian/step_jacobian.hpp"
 #include "traad/models/concepts.hpp"
 #include "traad/road/leaders.hpp"
 
 namespace traad {
-
-/// The new position (m) and speed (m/s) of one vehicle.
-template <class S>
-struct VehicleUpdate {
-    S x;
-    S v;
-};
 
 /// Explicit (forward) Euler with the speed clipped at zero; `dt` in seconds.
 class ExplicitEuler {

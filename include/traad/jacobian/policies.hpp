@@ -13,12 +13,15 @@
 /// Every policy is called as `policy(model, road, integrator, in, t, out, J)` and fills the
 /// same `StepJacobian<double>` and the next state `out` (which may alias `in`). A policy
 /// object keeps its scratch buffers, so reusing one avoids allocation; a temporary works too.
-/// The integrator must be single-stage (its step touches only a vehicle and its leader).
+/// The integrator must be single-stage (its step touches only a vehicle and its leader:
+/// `Integrator::single_stage`); a multi-stage one such as `Rk4` is refused at compile time.
 ///
 /// `Dual` differentiates the integrator's per-vehicle update `vehicle_step(kernel, x, v,
 /// spacing, v_lead)` with the four directions (x_i, v_i, x_L, v_L), entering the spacing
-/// through the road contract ∂spacing/∂x_i = −1, ∂spacing/∂x_L = +1 (road/leaders.hpp); the
-/// loop runs over vehicles on plain arrays, so the compiler vectorises it across vehicles.
+/// through the road contract ∂spacing/∂x_i = −1, ∂spacing/∂x_L = +1 (road/leaders.hpp), and
+/// passes the vehicle's `VehicleContext` {t, i} to integrators that take one (a map step
+/// driving a stochastic model); the loop runs over vehicles on plain arrays, so the compiler
+/// vectorises it across vehicles.
 /// `ColouredDual`, `DenseDual` and `FiniteDifference` treat the whole step — road included —
 /// as a black box of the state, which is what a generic AD tool does.
 
@@ -31,12 +34,20 @@
 #include "traad/autodiff/dual.hpp"
 #include "traad/core/config.hpp"
 #include "traad/core/errors.hpp"
+#include "traad/core/random.hpp"
 #include "traad/core/state.hpp"
+#include "traad/integrators/vehicle_update.hpp"
 #include "traad/jacobian/colouring.hpp"
 #include "traad/jacobian/step_jacobian.hpp"
 #include "traad/road/leaders.hpp"
 
 namespace traad::jacobian {
+
+/// An integrator whose step Jacobian has the `StepJacobian` sparsity (`single_stage == true`).
+template <class Integrator>
+concept SingleStageIntegrator = requires {
+    requires Integrator::single_stage;
+};
 
 namespace detail {
 
@@ -101,7 +112,7 @@ struct DualBuffers {
 /// Hand-derived blocks from the integrator (`advance_with_jacobian`).
 class Analytic {
 public:
-    template <class Model, class Road, class Integrator>
+    template <class Model, class Road, SingleStageIntegrator Integrator>
     void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
                     double t, TrafficState<double>& out, StepJacobian<double>& J) {
         integrator.advance_with_jacobian(model, road, in, t, out, leaders_, J);
@@ -115,7 +126,7 @@ private:
 /// (x_i, v_i, x_L, v_L): row block i of J is exactly the derivative of that update.
 class Dual {
 public:
-    template <class Model, class Road, class Integrator>
+    template <class Model, class Road, SingleStageIntegrator Integrator>
     void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
                     double t, TrafficState<double>& out, StepJacobian<double>& J) {
         road.leaders(in, t, leaders_);
@@ -123,15 +134,15 @@ public:
         J.resize(n);
         out.resize(n);
         std::copy(leaders_.index.begin(), leaders_.index.end(), J.leader.begin());
-        rows(model, integrator, n, in.x.data(), in.v.data(), leaders_.index.data(), leaders_.spacing.data(),
+        rows(model, integrator, t, n, in.x.data(), in.v.data(), leaders_.index.data(), leaders_.spacing.data(),
              leaders_.v_lead.data(), J, out.x.data(), out.v.data());
     }
 
 private:
     template <class Model, class Integrator>
-    static void rows(const Model& model, const Integrator& integrator, std::size_t n, const double* x, const double* v,
-                     const int* leader, const double* spacing, const double* v_lead, StepJacobian<double>& J,
-                     double* x_out, double* v_out) {
+    static void rows(const Model& model, const Integrator& integrator, double t, std::size_t n, const double* x,
+                     const double* v, const int* leader, const double* spacing, const double* v_lead,
+                     StepJacobian<double>& J, double* x_out, double* v_out) {
         using D = traad::Dual<double, 4>;  // directions: x_i, v_i, x_L, v_L
         double* jxx = J.xx.data();
         double* jxv = J.xv.data();
@@ -153,7 +164,8 @@ private:
                 const D vi(v[i], {0.0, 1.0, 0.0, 0.0});
                 const D si(spacing[i], {own - 1.0, 0.0, other, 0.0});
                 const D li(v_lead[i], {0.0, own, 0.0, other});
-                const auto next = integrator.vehicle_step(kernel, xi, vi, si, li);
+                const auto next = traad::detail::call_vehicle_step(integrator, kernel, xi, vi, si, li,
+                                                                   VehicleContext{t, i});
                 jxx[i] = next.x.d[0];
                 jxv[i] = next.x.d[1];
                 jlxx[i] = next.x.d[2];
@@ -176,7 +188,7 @@ private:
 /// open lane or an even ring, 6 for an odd ring, more passes only for unusual graphs.
 class ColouredDual {
 public:
-    template <class Model, class Road, class Integrator>
+    template <class Model, class Road, SingleStageIntegrator Integrator>
     void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
                     double t, TrafficState<double>& out, StepJacobian<double>& J) {
         road.leaders(in, t, probe_);
@@ -224,7 +236,7 @@ class DenseDual {
 public:
     static constexpr int width = 8;
 
-    template <class Model, class Road, class Integrator>
+    template <class Model, class Road, SingleStageIntegrator Integrator>
     void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
                     double t, TrafficState<double>& out, StepJacobian<double>& J) {
         road.leaders(in, t, probe_);
@@ -259,7 +271,7 @@ public:
         traad::detail::require_positive("FiniteDifference", "relative_step", relative_step);
     }
 
-    template <class Model, class Road, class Integrator>
+    template <class Model, class Road, SingleStageIntegrator Integrator>
     void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
                     double t, TrafficState<double>& out, StepJacobian<double>& J) {
         road.leaders(in, t, leaders_);
