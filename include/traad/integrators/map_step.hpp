@@ -1,0 +1,147 @@
+#pragma once
+/// \file
+/// `MapStep`: the position update that pairs with a map model (a discrete speed-update model:
+/// Krauss, Newell). The model gives the next speed, the step moves the vehicle with it, as
+/// SUMO does by default:
+///
+///     v'_i = f(v_i, v_L, s_i; dt),     x'_i = x_i + v'_i dt
+///
+/// With f_s, f_v, f_vL the model's partials (∂s_i/∂x_i = −1, ∂s_i/∂x_L = +1) the step Jacobian
+/// is, like semi-implicit Euler's, an x-row equal to [1, 0] plus dt times the v-row:
+///
+///     self   [1 − dt f_s, dt f_v;  −f_s, f_v]       leader [dt f_s, dt f_vL;  f_s, f_vL]
+///
+/// and ∂(x', v')/∂θ = (dt, 1)·∂f/∂θ. A map model's speed is already >= 0 (its floor is part of
+/// f), so the step adds no clip of its own; the kinks of f are the model's (docs/models.md).
+///
+/// A stochastic model (Krauss with σ > 0) draws its randomness from the vehicle's
+/// `VehicleContext` {t, i}, so `vehicle_step` takes it: every evaluation of the same step —
+/// forward, dual, finite-difference — sees the same draws.
+
+#include <algorithm>
+#include <cstddef>
+#include <type_traits>
+
+#include "traad/autodiff/dual.hpp"
+#include "traad/core/config.hpp"
+#include "traad/core/errors.hpp"
+#include "traad/core/random.hpp"
+#include "traad/core/state.hpp"
+#include "traad/integrators/vehicle_update.hpp"
+#include "traad/jacobian/step_jacobian.hpp"
+#include "traad/models/concepts.hpp"
+#include "traad/road/leaders.hpp"
+
+namespace traad {
+
+/// The position update x' = x + v' dt for a map model's next speed v'; `dt` in seconds.
+class MapStep {
+public:
+    /// The step Jacobian has the `StepJacobian` sparsity (own state and leader's only).
+    static constexpr bool single_stage = true;
+
+    /// Throws InvalidArgument unless dt is finite and > 0 (s).
+    explicit MapStep(double dt) : dt_(dt) { detail::require_positive("MapStep", "dt", dt); }
+    double dt() const noexcept { return dt_; }
+
+    /// The new position and speed of one vehicle from its position x, speed v, spacing to its
+    /// leader, the leader's speed and its context (the key of the model's random draws), for
+    /// any scalar S (double or a dual).
+    template <class Kernel, class S>
+    VehicleUpdate<S> vehicle_step(const Kernel& kernel, const S& x, const S& v, const S& spacing, const S& v_lead,
+                                  const VehicleContext& context) const {
+        const S v_new = kernel.next_speed(v, v_lead, S(spacing - kernel.length), dt_, context);
+        return {x + v_new * dt_, v_new};
+    }
+
+    /// One step from `in` at time t (s) into `out`, for any scalar S (double or a dual).
+    template <MapModel Model, class Road, class S>
+    void advance(const Model& model, const Road& road, const TrafficState<S>& in, double t, TrafficState<S>& out,
+                 Leaders<S>& leaders) const {
+        static_assert(std::is_same_v<promote_t<S, typename Model::Scalar>, S>,
+                      "the state scalar must carry the model's scalar (use a dual state with dual parameters)");
+        road.leaders(in, t, leaders);
+        const std::size_t n = in.size();
+        out.resize(n);
+        const S* x = in.x.data();
+        const S* v = in.v.data();
+        const S* v_lead = leaders.v_lead.data();
+        const S* spacing = leaders.spacing.data();
+        S* x_out = out.x.data();
+        S* v_out = out.v.data();
+        model.with_kernel([&](const auto kernel) TRAAD_FLATTEN {
+            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+            for (std::size_t i = 0; i < n; ++i) {
+                const auto next = vehicle_step(kernel, x[i], v[i], spacing[i], v_lead[i], VehicleContext{t, i});
+                x_out[i] = next.x;
+                v_out[i] = next.v;
+            }
+        });
+    }
+
+    /// One step and its hand-derived step Jacobian (and, if `params` is given, ∂(x', v')/∂θ).
+    template <MapModel Model, class Road>
+    void advance_with_jacobian(const Model& model, const Road& road, const TrafficState<double>& in, double t,
+                               TrafficState<double>& out, Leaders<double>& leaders, StepJacobian<double>& J,
+                               ParameterJacobian<double>* params = nullptr) const {
+        static_assert(std::is_same_v<typename Model::Scalar, double>, "analytic Jacobians need double parameters");
+
+        road.leaders(in, t, leaders);
+        const std::size_t n = in.size();
+        out.resize(n);
+        J.resize(n);
+        std::copy(leaders.index.begin(), leaders.index.end(), J.leader.begin());
+        const double dt = dt_;
+        const double* x = in.x.data();
+        const double* v = in.v.data();
+        const double* v_lead = leaders.v_lead.data();
+        const double* spacing = leaders.spacing.data();
+        model.with_kernel([&](const auto kernel) {
+            if (params) {
+                // ∂v'/∂θ = ∂f/∂θ, ∂x'/∂θ = dt ∂f/∂θ. Before `out` is written (in may alias out).
+                params->resize(n, Model::num_parameters);
+                const double len = kernel.length;
+                for (std::size_t i = 0; i < n; ++i) {
+                    const auto ri = static_cast<Eigen::Index>(i);
+                    const auto d = kernel.parameter_partials(v[i], v_lead[i], spacing[i] - len, dt, VehicleContext{t, i});
+                    for (std::size_t k = 0; k < d.size(); ++k) {
+                        const auto rk = static_cast<Eigen::Index>(k);
+                        params->dv(ri, rk) = d[k];
+                        params->dx(ri, rk) = dt * d[k];
+                    }
+                }
+            }
+            rows(kernel, n, t, dt, x, v, v_lead, spacing, J.xx.data(), J.xv.data(), J.vx.data(), J.vv.data(),
+                 J.lxx.data(), J.lxv.data(), J.lvx.data(), J.lvv.data(), out.x.data(), out.v.data());
+        });
+    }
+
+private:
+    // The step and its Jacobian entries. Every array is read or written at index i only
+    // (x_out may be x, v_out may be v), so the loop has no loop-carried dependence.
+    template <class Kernel>
+    static void rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x, const double* v,
+                     const double* v_lead, const double* spacing, double* jxx, double* jxv, double* jvx, double* jvv,
+                     double* jlxx, double* jlxv, double* jlvx, double* jlvv, double* x_out, double* v_out) {
+        const double len = kernel.length;
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = 0; i < n; ++i) {
+            const auto p = kernel.partials(v[i], v_lead[i], spacing[i] - len, dt, VehicleContext{t, i});
+            jvx[i] = -p.d_gap;
+            jvv[i] = p.d_speed;
+            jlvx[i] = p.d_gap;
+            jlvv[i] = p.d_leader_speed;
+            jxx[i] = 1.0 - dt * p.d_gap;
+            jxv[i] = dt * p.d_speed;
+            jlxx[i] = dt * p.d_gap;
+            jlxv[i] = dt * p.d_leader_speed;
+            const double x_next = x[i] + p.speed * dt;
+            v_out[i] = p.speed;
+            x_out[i] = x_next;
+        }
+    }
+
+    double dt_;
+};
+
+}  // namespace traad

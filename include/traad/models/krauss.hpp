@@ -1,0 +1,347 @@
+#pragma once
+/// \file
+/// The Krauss model as SUMO 1.15 implements it (its default car-following model `Krauss`,
+/// with the semi-implicit update), as a map model: the next speed of a vehicle from its speed
+/// v, its leader's speed v_l, the gap s (spacing − l) and the step dt.
+///
+/// Safe speed — the exact discrete-time speed from which braking at b in steps of dt (after
+/// the reaction time τ) stops the vehicle behind a leader that itself brakes at b:
+///
+///     B = b dt,   G = s − s0 + brakeGap(v_l) − ε,   ε = 0.001 m (SUMO's NUMERICAL_EPS)
+///     brakeGap(v_l) = dt (m v_l − B m (m + 1)/2),   m = ⌊v_l / B⌋  (whole braking steps)
+///     n = ⌊½ − (τ − ½ √(dt² + 4 (dt (2G/B − τ) + τ²))) / dt⌋
+///     h = ½ n (n − 1) B dt + n B τ,      v_safe = n B + (G − h) / (n dt + τ)
+///
+/// and v_safe = 0 if G <= 0, +∞ on a free road (s = +∞). SUMO's speed finalisation with its
+/// deceleration bounds and dawdling then gives
+///
+///     v_pos = min(min(v_max, v + a dt), v_safe)                       (desired, safe speed)
+///     v_min = min(max(0, v − b dt), max(v_pos, max(0, v − b_e dt)))    (brake at most b unless unsafe)
+///     v_hi  = max(v_min, v_pos)
+///     v'    = max(v_min, max(0, v_hi − dt σ r min(a, v_hi)))            (dawdling, r ~ U[0, 1))
+///
+/// with r drawn per vehicle and step from `uniform_draw(seed, {t, i})` (core/random.hpp), so
+/// σ = 0 is deterministic and σ > 0 is reproducible from its seed. SUMO's dawdling compares
+/// the speed (m/s) with the acceleration's number (m/s²): min(a, v_hi) is that comparison.
+/// The lane speed limit and the vehicle's maximum speed are one parameter v_max here. Not
+/// modelled: SUMO's extra emergency-deceleration refinement of v_safe when a follower would
+/// need to brake harder than b, and per-vehicle speed factors.
+///
+/// Partials. v' is piecewise smooth: each min/max selects one candidate and v' carries that
+/// candidate's derivative (ties go to the first argument, the library's rule), scaled by
+/// (1 − dt σ r) when dawdling acts on v_hi < a. With w = 1 / (n dt + τ) the candidates are
+///
+///     candidate      ∂/∂s   ∂/∂v   ∂/∂v_l     parameters
+///     v + a dt        0      1      0         ∂/∂a = dt
+///     v_max           0      0      0         ∂/∂v_max = 1
+///     v − b dt        0      1      0         ∂/∂b = −dt
+///     v − b_e dt      0      1      0         ∂/∂b_e = −dt
+///     v_safe          w      0      w dt m    ∂/∂s0 = −w,  ∂/∂τ = −n B w − (G − h) w²,
+///                                             ∂/∂b = dt (n − (½ n (n−1) dt + n τ) w) − w dt² m (m+1)/2
+///     0               0      0      0
+///
+/// and dawdling adds ∂/∂σ = −dt r min(a, v_hi) (plus ∂/∂a = −dt σ r where min picks a); the
+/// length enters through the gap, ∂/∂l = −∂/∂s. n and m are piecewise constant; v_safe is
+/// continuous across their jumps (h(n+1) − h(n) = B (n dt + τ)), so those are kinks too.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <string_view>
+#include <type_traits>
+#include <utility>
+
+#include "traad/autodiff/dual.hpp"
+#include "traad/core/errors.hpp"
+#include "traad/core/math.hpp"
+#include "traad/core/random.hpp"
+#include "traad/models/concepts.hpp"
+
+namespace traad {
+
+/// Krauss parameters (units in the comments); `T` is double, or a dual for sensitivities.
+/// The defaults are SUMO 1.15's passenger vehicle type on a lane of SUMO's default speed.
+template <class T = double>
+struct KraussParameters {
+    T max_acceleration{2.6};        ///< a, m/s²
+    T deceleration{4.5};            ///< b, m/s²: comfortable braking, also assumed for the leader
+    T emergency_deceleration{9.0};  ///< b_e, m/s²: hardest braking (>= b)
+    T sigma{0.5};                   ///< σ, dawdling imperfection in [0, 1] (0: deterministic)
+    T tau{1.0};                     ///< τ, s: the driver's reaction time (desired headway)
+    T min_gap{2.5};                 ///< s0, m: gap kept to a standing leader
+    T length{5.0};                  ///< l, vehicle length, m (gap = spacing − l)
+    T max_speed{13.89};             ///< v_max, m/s: lane speed limit (SUMO's default 50 km/h)
+    std::uint64_t seed{0};          ///< seed of the dawdling draws
+
+    /// SUMO's passenger type with σ = 0: the deterministic Krauss model.
+    static KraussParameters deterministic() {
+        KraussParameters p;
+        p.sigma = T(0.0);
+        return p;
+    }
+};
+
+/// Index of each Krauss parameter in `Krauss::parameter_partials` and in sensitivity outputs.
+enum class KraussParameter : std::size_t {
+    max_acceleration,
+    deceleration,
+    emergency_deceleration,
+    sigma,
+    tau,
+    min_gap,
+    length,
+    max_speed
+};
+
+namespace detail {
+
+/// Which branch of the safe speed applies: no room (G <= 0, v_safe = 0), the exact
+/// discrete-time formula, or a free road (G = +∞, no constraint).
+enum class SafeBranch { no_room, exact, unconstrained };
+
+/// The safe speed and the pieces its derivatives need.
+template <class R>
+struct KraussSafeSpeed {
+    R value;  ///< v_safe, m/s
+    R G;      ///< distance available for braking, m
+    R h;      ///< distance covered by n braking steps, m
+    double n; ///< number of whole braking steps
+    double m; ///< the leader's whole braking steps in brakeGap
+    SafeBranch branch;
+};
+
+/// A candidate speed of the Krauss update with its derivatives: d[0] = ∂/∂s, d[1] = ∂/∂v,
+/// d[2] = ∂/∂v_l, d[3 + k] = ∂/∂θ_k (θ in the order of `KraussParameter`).
+template <class R, std::size_t W>
+struct KraussCandidate {
+    R value;
+    std::array<R, W> d{};
+};
+
+// The candidate min/max keeps with the library's rule (ties to the first argument).
+template <class R, std::size_t W>
+KraussCandidate<R, W> pick_min(const KraussCandidate<R, W>& a, const KraussCandidate<R, W>& b) {
+    return value_of(b.value) < value_of(a.value) ? b : a;
+}
+template <class R, std::size_t W>
+KraussCandidate<R, W> pick_max(const KraussCandidate<R, W>& a, const KraussCandidate<R, W>& b) {
+    return value_of(b.value) > value_of(a.value) ? b : a;
+}
+
+/// The Krauss update with its parameters, copied by value into hot loops. `Dawdle` is false
+/// only for σ = 0 with double parameters: the update then skips the draw (its value is the
+/// same bit for bit), and only ∂/∂σ, which needs the draw, is computed with it.
+template <class T, bool Dawdle>
+struct KraussKernel {
+    T accel, decel, emergency, sigma, tau, min_gap, length, max_speed;
+    std::uint64_t seed;
+
+    static constexpr double numerical_eps = 0.001;  ///< SUMO's NUMERICAL_EPS, m
+
+    /// The safe speed (file comment) from the gap s (m) and the leader's speed (m/s).
+    template <class S>
+    KraussSafeSpeed<promote_t<S, T>> safe_speed(const S& gap, const S& v_lead, double dt) const {
+        using R = promote_t<S, T>;
+        const T B = decel * dt;
+        // SUMO's brakeGap(v_l, b, 0) with int() truncation for the whole steps m.
+        const double m = std::trunc(value_of(v_lead) / value_of(B));
+        const R brake_gap = dt * (m * v_lead - B * m * (m + 1.0) / 2.0);
+        const R G = gap - min_gap + brake_gap - numerical_eps;
+        const double g = value_of(G);
+        if (!(g > 0.0)) return {R{}, G, R{}, 0.0, m, SafeBranch::no_room};
+        if (!(g < std::numeric_limits<double>::infinity()))
+            return {R(std::numeric_limits<double>::infinity()), G, R{}, 0.0, m, SafeBranch::unconstrained};
+        // n is a whole number of steps: computed on values (its derivative is zero). The
+        // discriminant is (2τ − dt)² + 8 dt G / B >= 0; the max only absorbs rounding.
+        const double b_dt = value_of(B);
+        const double t = value_of(tau);
+        const double disc = std::max(0.0, dt * dt + 4.0 * (dt * (2.0 * g / b_dt - t) + t * t));
+        const double n = std::floor(0.5 - (t + std::sqrt(disc) * -0.5) / dt);
+        const R h(0.5 * n * (n - 1.0) * B * dt + n * B * tau);
+        return {n * B + (G - h) / (n * dt + tau), G, h, n, m, SafeBranch::exact};
+    }
+
+    /// v' (m/s) from own speed v, leader speed v_l (m/s), gap s (m), step dt (s) and the
+    /// vehicle's context (the key of its dawdling draw).
+    template <class S>
+    promote_t<S, T> next_speed(const S& v, const S& v_lead, const S& gap, double dt,
+                               const VehicleContext& context) const {
+        using R = promote_t<S, T>;
+        const R v_safe = safe_speed(gap, v_lead, dt).value;
+        const R v_accel = v + accel * dt;
+        const R v_pos = detail::min_of(detail::min_of(R{} + max_speed, v_accel), v_safe);
+        const R v_brake = v - decel * dt;
+        const R v_emergency = v - emergency * dt;
+        const R v_min = detail::min_of(detail::max_of(R{}, v_brake),
+                                       detail::max_of(v_pos, detail::max_of(R{}, v_emergency)));
+        const R v_hi = detail::max_of(v_min, v_pos);
+        if constexpr (!Dawdle) {
+            return v_hi;  // = max(v_min, max(0, v_hi − 0)): v_hi >= v_min >= 0
+        } else {
+            const double r = uniform_draw(seed, context);
+            const R dawdled = v_hi - dt * sigma * r * detail::min_of(R{} + accel, v_hi);
+            return detail::max_of(v_min, detail::max_of(R{}, dawdled));
+        }
+    }
+
+    /// v' and its hand-derived partials in gap, own speed and leader speed (file comment).
+    template <class S>
+    SpeedPartials<promote_t<S, T>> partials(const S& v, const S& v_lead, const S& gap, double dt,
+                                            const VehicleContext& context) const {
+        const auto c = linearise<Dawdle, 0>(v, v_lead, gap, dt, context);
+        return {c.value, c.d[0], c.d[1], c.d[2]};
+    }
+
+    /// ∂v'/∂θ for θ in the order of `KraussParameter`.
+    template <class S>
+    std::array<promote_t<S, T>, 8> parameter_partials(const S& v, const S& v_lead, const S& gap, double dt,
+                                                      const VehicleContext& context) const {
+        const auto c = linearise<true, 8>(v, v_lead, gap, dt, context);
+        std::array<promote_t<S, T>, 8> d;
+        for (std::size_t k = 0; k < 8; ++k) d[k] = c.d[3 + k];
+        return d;
+    }
+
+private:
+    // The update of `next_speed` on candidates that carry their hand-derived derivatives
+    // (3 state partials and P parameter partials). Values and selections are those of
+    // `next_speed`, expression for expression, so the speed is the same bit for bit.
+    template <bool WithDawdle, std::size_t P, class S>
+    KraussCandidate<promote_t<S, T>, 3 + P> linearise(const S& v, const S& v_lead, const S& gap, double dt,
+                                                      const VehicleContext& context) const {
+        using R = promote_t<S, T>;
+        using C = KraussCandidate<R, 3 + P>;
+        constexpr std::size_t a_ = 3, b_ = 4, be_ = 5, sigma_ = 6, tau_ = 7, s0_ = 8, l_ = 9, vmax_ = 10;
+
+        const auto sf = safe_speed(gap, v_lead, dt);
+        C v_safe{sf.value};
+        if (sf.branch == SafeBranch::exact) {
+            const R w(1.0 / (sf.n * dt + tau));
+            v_safe.d[0] = w;
+            v_safe.d[2] = w * (dt * sf.m);
+            if constexpr (P > 0) {
+                const T B = decel * dt;
+                v_safe.d[b_] = dt * (sf.n - (0.5 * sf.n * (sf.n - 1.0) * dt + sf.n * tau) * w) -
+                               w * (dt * dt * sf.m * (sf.m + 1.0) / 2.0);
+                v_safe.d[tau_] = -sf.n * B * w - (sf.G - sf.h) * w * w;
+                v_safe.d[s0_] = -w;
+            }
+        }
+        C v_accel{v + accel * dt};
+        v_accel.d[1] = R(1.0);
+        C v_limit{R{} + max_speed};
+        C v_brake{v - decel * dt};
+        v_brake.d[1] = R(1.0);
+        C v_emergency{v - emergency * dt};
+        v_emergency.d[1] = R(1.0);
+        if constexpr (P > 0) {
+            v_accel.d[a_] = R(dt);
+            v_limit.d[vmax_] = R(1.0);
+            v_brake.d[b_] = R(-dt);
+            v_emergency.d[be_] = R(-dt);
+        }
+        const C zero{R{}};
+
+        const C v_pos = pick_min(pick_min(v_limit, v_accel), v_safe);
+        const C v_min = pick_min(pick_max(zero, v_brake), pick_max(v_pos, pick_max(zero, v_emergency)));
+        C result = pick_max(v_min, v_pos);
+        if constexpr (WithDawdle) {
+            const double r = uniform_draw(seed, context);
+            C a_candidate{R{} + accel};
+            if constexpr (P > 0) a_candidate.d[a_] = R(1.0);
+            const C m = pick_min(a_candidate, result);
+            const T k = dt * sigma * r;
+            C dawdled{result.value - dt * sigma * r * m.value};
+            for (std::size_t j = 0; j < 3 + P; ++j) dawdled.d[j] = result.d[j] - k * m.d[j];
+            if constexpr (P > 0) dawdled.d[sigma_] = dawdled.d[sigma_] - dt * r * m.value;
+            result = pick_max(v_min, pick_max(zero, dawdled));
+        }
+        if constexpr (P > 0) result.d[l_] = -result.d[0];  // the gap is spacing − l
+        return result;
+    }
+};
+
+}  // namespace detail
+
+/// The Krauss model (SUMO's default); parameters validated on construction.
+template <class T = double>
+class Krauss {
+public:
+    using Scalar = T;
+    using Parameters = KraussParameters<T>;
+    static constexpr std::size_t num_parameters = 8;
+
+    /// Throws InvalidArgument (naming the field and value) unless a, b, τ, l and v_max are
+    /// finite and > 0, b_e is finite and >= b, σ is in [0, 1] and s0 is finite and >= 0.
+    explicit Krauss(const Parameters& p = Parameters{}) : p_(p) {
+        constexpr std::string_view ctx = "Krauss";
+        detail::require_positive(ctx, "max_acceleration (a)", value_of(p.max_acceleration));
+        detail::require_positive(ctx, "deceleration (b)", value_of(p.deceleration));
+        const double be = value_of(p.emergency_deceleration);
+        if (!(std::isfinite(be) && be >= value_of(p.deceleration)))
+            detail::throw_invalid(ctx, "emergency_deceleration (b_e)", be,
+                                  "a finite value >= deceleration (" + detail::format_number(value_of(p.deceleration)) +
+                                      ")");
+        const double sigma = value_of(p.sigma);
+        if (!(sigma >= 0.0 && sigma <= 1.0)) detail::throw_invalid(ctx, "sigma", sigma, "a value in [0, 1]");
+        detail::require_positive(ctx, "tau", value_of(p.tau));
+        detail::require_non_negative(ctx, "min_gap (s0)", value_of(p.min_gap));
+        detail::require_positive(ctx, "length (l)", value_of(p.length));
+        detail::require_positive(ctx, "max_speed (v_max)", value_of(p.max_speed));
+    }
+
+    const Parameters& parameters() const noexcept { return p_; }
+    /// Vehicle length l (m), the part of the spacing that is not gap.
+    const T& length() const noexcept { return p_.length; }
+
+    /// Calls `f(kernel)`; the kernel skips the dawdling draw when σ = 0 (double parameters).
+    /// Use it around hot loops.
+    template <class F>
+    decltype(auto) with_kernel(F&& f) const {
+        if constexpr (std::is_arithmetic_v<T>) {
+            if (p_.sigma == 0.0) return f(kernel<false>());
+        }
+        return f(kernel<true>());
+    }
+
+    /// v' (m/s) from own speed, leader speed (m/s), gap s = spacing − l (m), dt (s), context.
+    template <class S>
+    promote_t<S, T> next_speed(const S& v, const S& v_lead, const S& gap, double dt,
+                               const VehicleContext& context) const {
+        return with_kernel([&](const auto& k) { return k.next_speed(v, v_lead, gap, dt, context); });
+    }
+    /// v' and its hand-derived partials in gap, own speed and leader speed.
+    template <class S>
+    SpeedPartials<promote_t<S, T>> partials(const S& v, const S& v_lead, const S& gap, double dt,
+                                            const VehicleContext& context) const {
+        return with_kernel([&](const auto& k) { return k.partials(v, v_lead, gap, dt, context); });
+    }
+    /// ∂v'/∂θ in the order of `KraussParameter`.
+    template <class S>
+    std::array<promote_t<S, T>, 8> parameter_partials(const S& v, const S& v_lead, const S& gap, double dt,
+                                                      const VehicleContext& context) const {
+        return with_kernel([&](const auto& k) { return k.parameter_partials(v, v_lead, gap, dt, context); });
+    }
+    /// SUMO's safe speed v_safe (m/s) behind a leader at gap s (m) driving at v_l (m/s), for a
+    /// step dt (s): 0 when there is no room, +∞ on a free road.
+    template <class S>
+    promote_t<S, T> safe_speed(const S& gap, const S& v_lead, double dt) const {
+        return kernel<true>().safe_speed(gap, v_lead, dt).value;
+    }
+
+private:
+    template <bool Dawdle>
+    detail::KraussKernel<T, Dawdle> kernel() const {
+        return {p_.max_acceleration, p_.deceleration, p_.emergency_deceleration, p_.sigma, p_.tau,
+                p_.min_gap,          p_.length,       p_.max_speed,              p_.seed};
+    }
+
+    Parameters p_;
+};
+
+static_assert(MapModel<Krauss<double>>);
+
+}  // namespace traad
