@@ -17,51 +17,9 @@
 
 #include "support/policy_check.hpp"
 #include "support/scenarios.hpp"
+#include "support/test_models.hpp"
 
-namespace {
-
-// A model with a prescribed acceleration a = c + k·v (m/s²): lets a test put v + a dt exactly
-// on the stop rule's tie.
-struct LinearAcceleration {
-    using Scalar = double;
-    static constexpr std::size_t num_parameters = 1;
-    double c, k;
-    struct Kernel {
-        double c, k, length;
-        template <class S>
-        S acceleration(const S& v, const S&, const S&) const {
-            return c + k * v;
-        }
-        template <class S>
-        traad::AccelerationPartials<S> partials(const S& v, const S&, const S&) const {
-            return {c + k * v, S{}, S(k), S{}};
-        }
-        template <class S>
-        std::array<S, 1> parameter_partials(const S&, const S&, const S&) const {
-            return {S(1.0)};
-        }
-    };
-    double length() const { return 5.0; }
-    template <class F>
-    decltype(auto) with_kernel(F&& f) const {
-        return f(Kernel{c, k, 5.0});
-    }
-    template <class S>
-    S acceleration(const S& v, const S& vl, const S& s) const {
-        return Kernel{c, k, 5.0}.acceleration(v, vl, s);
-    }
-    template <class S>
-    traad::AccelerationPartials<S> partials(const S& v, const S& vl, const S& s) const {
-        return Kernel{c, k, 5.0}.partials(v, vl, s);
-    }
-    template <class S>
-    std::array<S, 1> parameter_partials(const S& v, const S& vl, const S& s) const {
-        return Kernel{c, k, 5.0}.parameter_partials(v, vl, s);
-    }
-};
-static_assert(traad::OdeModel<LinearAcceleration>);
-
-}  // namespace
+using traad::test::LinearAcceleration;
 
 TEST_CASE("Ballistic: constant acceleration over the step, x' = x + v dt + a dt²/2") {
     const traad::Idm<> idm{};
