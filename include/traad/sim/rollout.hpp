@@ -8,6 +8,11 @@
 ///     ∂Φ/∂s_0 = λ_0,      ∂Φ/∂θ = Σ_k P_kᵀ λ_{k+1}
 ///
 /// Cost O(N T) time and memory; no 2N×2N matrix is formed.
+///
+/// J_k is what the integrator records: a `StepJacobian` from `advance_with_jacobian` for a
+/// single-stage integrator, or the integrator's own `StepLinearisation` (from
+/// `advance_with_linearisation`, e.g. Rk4's chain of stage Jacobians) when it has one; both
+/// offer `apply_transpose`.
 
 #include <cstddef>
 #include <string>
@@ -25,6 +30,25 @@
 
 namespace traad {
 
+namespace detail {
+
+/// An integrator that records its step as its own linear operator (`advance_with_linearisation`).
+template <class Integrator>
+concept records_linearisation = requires { typename Integrator::StepLinearisation; };
+
+/// What a rollout records per step: the integrator's `StepLinearisation` if it has one,
+/// else a `StepJacobian`.
+template <class Integrator>
+struct step_record {
+    using type = StepJacobian<double>;
+};
+template <records_linearisation Integrator>
+struct step_record<Integrator> {
+    using type = typename Integrator::StepLinearisation;
+};
+
+}  // namespace detail
+
 /// Gradient of a scalar objective: with respect to the initial state and to the parameters
 /// (in the model's parameter order, e.g. `IdmParameter`).
 struct RolloutGradient {
@@ -36,6 +60,9 @@ struct RolloutGradient {
 template <class Model, class Road, class Integrator>
 class Rollout {
 public:
+    /// The recorded J_k: `StepJacobian<double>`, or `Integrator::StepLinearisation`.
+    using StepRecord = typename detail::step_record<Integrator>::type;
+
     Rollout(Model model, Road road, Integrator integrator)
         : model_(std::move(model)), road_(std::move(road)), integrator_(std::move(integrator)) {}
 
@@ -52,8 +79,12 @@ public:
         t0_ = t0;
         for (std::size_t k = 0; k < steps; ++k) {
             const double t = time(k);
-            integrator_.advance_with_jacobian(model_, road_, states_[k], t, states_[k + 1], leaders_, jacobians_[k],
-                                              &parameter_jacobians_[k]);
+            if constexpr (detail::records_linearisation<Integrator>)
+                integrator_.advance_with_linearisation(model_, road_, states_[k], t, states_[k + 1], leaders_,
+                                                       jacobians_[k], &parameter_jacobians_[k]);
+            else
+                integrator_.advance_with_jacobian(model_, road_, states_[k], t, states_[k + 1], leaders_,
+                                                  jacobians_[k], &parameter_jacobians_[k]);
             check_no_collision(road_, states_[k + 1], value_of(model_.length()), time(k + 1), leaders_);
         }
     }
@@ -63,7 +94,7 @@ public:
     /// s_0 … s_T.
     const std::vector<TrafficState<double>>& states() const noexcept { return states_; }
     /// J_k = ∂s_{k+1}/∂s_k.
-    const std::vector<StepJacobian<double>>& jacobians() const noexcept { return jacobians_; }
+    const std::vector<StepRecord>& jacobians() const noexcept { return jacobians_; }
     /// Time of state k, t0 + k·dt (s).
     double time(std::size_t k) const noexcept { return t0_ + static_cast<double>(k) * integrator_.dt(); }
 
@@ -118,7 +149,7 @@ private:
     double t0_ = 0.0;
     Leaders<double> leaders_;
     std::vector<TrafficState<double>> states_;
-    std::vector<StepJacobian<double>> jacobians_;
+    std::vector<StepRecord> jacobians_;
     std::vector<ParameterJacobian<double>> parameter_jacobians_;
     mutable TrafficState<double> lambda_, scratch_;
 };

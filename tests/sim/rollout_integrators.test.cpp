@@ -1,0 +1,205 @@
+// Reverse mode through rollouts of the new integrators — semi-implicit Euler, ballistic, RK4
+// (through its StepLinearisation) and MapStep with Krauss (with dawdling) and Newell — against
+// forward-mode duals through the same rollout (initial state and every parameter) and central
+// differences in one parameter.
+
+#include <doctest/doctest.h>
+
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <type_traits>
+
+#include <traad/autodiff/dual.hpp>
+#include <traad/integrators/ballistic.hpp>
+#include <traad/integrators/map_step.hpp>
+#include <traad/integrators/rk4.hpp>
+#include <traad/integrators/semi_implicit_euler.hpp>
+#include <traad/models/idm.hpp>
+#include <traad/models/krauss.hpp>
+#include <traad/models/newell.hpp>
+#include <traad/road/open_lane.hpp>
+#include <traad/road/ring_road.hpp>
+#include <traad/sim/rollout.hpp>
+
+namespace {
+
+// Φ = Σ_k mean_i v_i(k) + 0.01 Σ_i x_i(T): both speeds and positions carry adjoints.
+template <class S>
+S objective_term(const traad::TrafficState<S>& s, bool final) {
+    S f{};
+    const double n = static_cast<double>(s.size());
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        f += s.v[i] / n;
+        if (final) f += 0.01 * s.x[i];
+    }
+    return f;
+}
+
+// The model with parameter k seeded in dual direction 2 + k (directions 0, 1: the state).
+template <int K>
+traad::IdmParameters<traad::Dual<double, K>> seeded(const traad::IdmParameters<>& p) {
+    traad::IdmParameters<traad::Dual<double, K>> d;
+    d.desired_speed = traad::seed<K>(p.desired_speed, 2);
+    d.time_headway = traad::seed<K>(p.time_headway, 3);
+    d.max_acceleration = traad::seed<K>(p.max_acceleration, 4);
+    d.comfortable_deceleration = traad::seed<K>(p.comfortable_deceleration, 5);
+    d.delta = traad::seed<K>(p.delta, 6);
+    d.min_gap = traad::seed<K>(p.min_gap, 7);
+    d.length = traad::seed<K>(p.length, 8);
+    d.floor_interaction = p.floor_interaction;
+    return d;
+}
+template <int K>
+traad::KraussParameters<traad::Dual<double, K>> seeded(const traad::KraussParameters<>& p) {
+    traad::KraussParameters<traad::Dual<double, K>> d;
+    d.max_acceleration = traad::seed<K>(p.max_acceleration, 2);
+    d.deceleration = traad::seed<K>(p.deceleration, 3);
+    d.emergency_deceleration = traad::seed<K>(p.emergency_deceleration, 4);
+    d.sigma = traad::seed<K>(p.sigma, 5);
+    d.tau = traad::seed<K>(p.tau, 6);
+    d.min_gap = traad::seed<K>(p.min_gap, 7);
+    d.length = traad::seed<K>(p.length, 8);
+    d.max_speed = traad::seed<K>(p.max_speed, 9);
+    d.seed = p.seed;
+    return d;
+}
+template <int K>
+traad::NewellParameters<traad::Dual<double, K>> seeded(const traad::NewellParameters<>& p) {
+    traad::NewellParameters<traad::Dual<double, K>> d;
+    d.free_speed = traad::seed<K>(p.free_speed, 2);
+    d.wave_time = traad::seed<K>(p.wave_time, 3);
+    d.jam_gap = traad::seed<K>(p.jam_gap, 4);
+    d.length = traad::seed<K>(p.length, 5);
+    return d;
+}
+
+// The reverse-mode gradient of Φ against forward-mode duals (two state directions and all P
+// parameters in one pass), and against central differences in parameter `fd_parameter`
+// (`with_parameter(h)` builds the model with that parameter moved by h).
+template <int P, class Model, class DualModel, class Road, class Integrator, class WithParameter>
+void check_rollout(const Model& model, const DualModel& dual_model, const Road& road, const Integrator& g,
+                   const traad::TrafficState<double>& s0, std::size_t steps, int fd_parameter,
+                   WithParameter&& with_parameter) {
+    constexpr int K = 2 + P;
+    using D = traad::Dual<double, K>;
+    const std::size_t n = s0.size();
+    traad::Rollout rollout{model, road, g};
+    rollout.run(s0, steps);
+    const auto grad = rollout.gradient_of_sum(
+        [&](std::size_t k, const traad::TrafficState<double>&, traad::TrafficState<double>& lambda) {
+            for (std::size_t i = 0; i < n; ++i) {
+                lambda.v[i] += 1.0 / static_cast<double>(n);
+                if (k == steps) lambda.x[i] += 0.01;
+            }
+        });
+
+    std::array<traad::TrafficState<double>, 2> u{traad::TrafficState<double>(n), traad::TrafficState<double>(n)};
+    traad::TrafficState<D> s(n), next;
+    for (std::size_t i = 0; i < n; ++i) {
+        u[0].x[i] = std::sin(1.0 + static_cast<double>(i));
+        u[0].v[i] = std::cos(2.0 * static_cast<double>(i));
+        u[1].v[i] = (i % 3 == 0) ? 1.0 : -0.5;
+        s.x[i] = D(s0.x[i]);
+        s.v[i] = D(s0.v[i]);
+        for (std::size_t d = 0; d < 2; ++d) {
+            s.x[i].d[d] = u[d].x[i];
+            s.v[i].d[d] = u[d].v[i];
+        }
+    }
+    traad::Leaders<D> ws;
+    D phi = objective_term(s, steps == 0);
+    for (std::size_t k = 0; k < steps; ++k) {
+        g.advance(dual_model, road, s, rollout.time(k), next, ws);
+        std::swap(s, next);
+        phi += objective_term(s, k + 1 == steps);
+    }
+    for (std::size_t d = 0; d < 2; ++d) {
+        double directional = 0.0;
+        for (std::size_t i = 0; i < n; ++i)
+            directional += grad.initial_state.x[i] * u[d].x[i] + grad.initial_state.v[i] * u[d].v[i];
+        CHECK(std::abs(directional - phi.d[d]) <= 1e-10 * std::max(1.0, std::abs(phi.d[d])));
+    }
+    for (int k = 0; k < P; ++k) {
+        CAPTURE(k);
+        const double ref = phi.d[static_cast<std::size_t>(2 + k)];
+        CHECK(std::abs(grad.parameters[k] - ref) <= 1e-10 * std::max(1.0, std::abs(ref)));
+    }
+    auto phi_at = [&](double h) {
+        traad::Rollout r{with_parameter(h), road, g};
+        r.run(s0, steps);
+        double f = 0.0;
+        for (std::size_t k = 0; k <= steps; ++k) f += objective_term(r.states()[k], k == steps);
+        return f;
+    };
+    const double h = 1e-6;
+    const double fd = (phi_at(h) - phi_at(-h)) / (2 * h);
+    CHECK(std::abs(grad.parameters[fd_parameter] - fd) <= 1e-5 * std::max(1.0, std::abs(fd)));
+}
+
+template <class Integrator, class Road>
+void check_idm(const Integrator& g, const Road& road, const traad::TrafficState<double>& s0, std::size_t steps) {
+    for (bool floor : {false, true}) {
+        auto p = traad::IdmParameters<>::flow_highway();
+        p.floor_interaction = floor;
+        check_rollout<7>(traad::Idm<>{p}, traad::Idm<traad::Dual<double, 9>>{seeded<9>(p)}, road, g, s0, steps, 1,
+                         [&](double h) {
+                             auto q = p;
+                             q.time_headway += h;
+                             return traad::Idm<>{q};
+                         });
+    }
+}
+
+}  // namespace
+
+TEST_CASE("Rollout gradients through semi-implicit Euler, ballistic and RK4 = duals = central differences") {
+    const traad::RingRoad ring{260.0};
+    auto s0 = ring.evenly_spaced(22, 6.0);
+    s0.x[3] += 2.0;
+    s0.v[7] = 0.0;  // a standing vehicle: clipped and stopped branches are visited
+    check_idm(traad::SemiImplicitEuler{0.1}, ring, s0, 200);
+    check_idm(traad::Ballistic{0.1}, ring, s0, 200);
+    check_idm(traad::Rk4{0.1}, ring, s0, 200);
+    const traad::OpenLane lane{traad::LeaderProfile{60.0, 1.0, {15.0, 12.0, 6.0, 0.0, 0.0, 3.0, 8.0}}};
+    const traad::TrafficState<double> platoon({40.0, 20.0, 0.0, -20.0}, {15.0, 15.0, 14.0, 15.0});
+    check_idm(traad::Ballistic{0.05}, lane, platoon, 120);
+    check_idm(traad::Rk4{0.05}, lane, platoon, 120);
+}
+
+TEST_CASE("Rollout gradients through MapStep with Krauss (dawdling) and Newell = duals = central differences") {
+    const traad::RingRoad ring{260.0};
+    auto s0 = ring.evenly_spaced(22, 4.0);
+    s0.x[3] += 2.0;
+    for (const double sigma : {0.0, 0.5}) {
+        auto p = traad::KraussParameters<>{};
+        p.sigma = sigma;
+        p.seed = 11;
+        CAPTURE(sigma);
+        check_rollout<8>(traad::Krauss<>{p}, traad::Krauss<traad::Dual<double, 10>>{seeded<10>(p)}, ring,
+                         traad::MapStep{0.1}, s0, 150, 4, [&](double h) {
+                             auto q = p;
+                             q.tau += h;
+                             return traad::Krauss<>{q};
+                         });
+    }
+    const traad::NewellParameters<> np{};
+    check_rollout<4>(traad::Newell<>{np}, traad::Newell<traad::Dual<double, 6>>{seeded<6>(np)}, ring,
+                     traad::MapStep{0.1}, s0, 150, 1, [&](double h) {
+                         auto q = np;
+                         q.wave_time += h;
+                         return traad::Newell<>{q};
+                     });
+}
+
+TEST_CASE("A rollout through RK4 records StepLinearisations, through single-stage integrators StepJacobians") {
+    using RkRollout = traad::Rollout<traad::Idm<>, traad::RingRoad, traad::Rk4>;
+    using EulerRollout = traad::Rollout<traad::Idm<>, traad::RingRoad, traad::SemiImplicitEuler>;
+    static_assert(std::is_same_v<RkRollout::StepRecord, traad::Rk4::StepLinearisation>);
+    static_assert(std::is_same_v<EulerRollout::StepRecord, traad::StepJacobian<double>>);
+    const traad::RingRoad ring{100.0};
+    RkRollout rollout{traad::Idm<>{}, ring, traad::Rk4{0.1}};
+    rollout.run(ring.evenly_spaced(5, 3.0), 10);
+    CHECK(rollout.jacobians().size() == 10);
+    CHECK(rollout.jacobians().front().size() == 5);
+}
