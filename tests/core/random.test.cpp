@@ -1,0 +1,58 @@
+// The counter-based draws: a pure function of (seed, time, vehicle), in [0, 1), uniform by
+// mean, variance and a 20-bin chi-square test, and with no visible correlation between
+// neighbouring vehicles, steps or seeds.
+
+#include <doctest/doctest.h>
+
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+
+#include <traad/core/random.hpp>
+
+TEST_CASE("uniform_draw is a pure function of (seed, time, vehicle) in [0, 1)") {
+    const traad::VehicleContext ctx{12.3, 7};
+    CHECK(traad::uniform_draw(5, ctx) == traad::uniform_draw(5, ctx));
+    CHECK(traad::uniform_draw(5, ctx) != traad::uniform_draw(6, ctx));
+    CHECK(traad::uniform_draw(5, ctx) != traad::uniform_draw(5, {12.3, 8}));
+    CHECK(traad::uniform_draw(5, ctx) != traad::uniform_draw(5, {12.4, 7}));
+    static_assert(traad::uniform_draw(1, {0.0, 0}) >= 0.0 && traad::uniform_draw(1, {0.0, 0}) < 1.0);
+}
+
+TEST_CASE("uniform_draw over steps and vehicles is uniform and uncorrelated") {
+    constexpr int bins = 20;
+    std::array<double, bins> count{};
+    double sum = 0.0, sum2 = 0.0, lag_vehicle = 0.0, lag_step = 0.0, lag_seed = 0.0;
+    std::size_t n = 0, outside = 0;
+    const double dt = 0.1;
+    for (int k = 0; k < 2000; ++k) {
+        for (std::size_t i = 0; i < 50; ++i) {
+            const double t = 0.0 + k * dt;
+            const double u = traad::uniform_draw(2024, {t, i});
+            if (!(u >= 0.0 && u < 1.0)) {
+                ++outside;
+                continue;
+            }
+            ++count[static_cast<std::size_t>(u * bins)];
+            sum += u;
+            sum2 += u * u;
+            lag_vehicle += (u - 0.5) * (traad::uniform_draw(2024, {t, i + 1}) - 0.5);
+            lag_step += (u - 0.5) * (traad::uniform_draw(2024, {t + dt, i}) - 0.5);
+            lag_seed += (u - 0.5) * (traad::uniform_draw(2025, {t, i}) - 0.5);
+            ++n;
+        }
+    }
+    CHECK(outside == 0);
+    const double N = static_cast<double>(n);
+    CHECK(sum / N == doctest::Approx(0.5).epsilon(0.005));
+    CHECK(sum2 / N - (sum / N) * (sum / N) == doctest::Approx(1.0 / 12.0).epsilon(0.01));
+    double chi2 = 0.0;
+    for (double c : count) chi2 += (c - N / bins) * (c - N / bins) / (N / bins);
+    CHECK(chi2 < 43.8);  // the 0.1 % quantile of chi-square with 19 degrees of freedom
+    // Correlations of neighbours: |r| < 4 standard errors (1 / sqrt(N)).
+    const double bound = 4.0 / std::sqrt(N) / 12.0;
+    CHECK(std::abs(lag_vehicle / N) < bound);
+    CHECK(std::abs(lag_step / N) < bound);
+    CHECK(std::abs(lag_seed / N) < bound);
+}
