@@ -56,12 +56,12 @@ std::array<double, 3> orders(const traad::TrafficState<double>& ref) {
 }
 
 template <class Integrator>
-void check_order(const traad::TrafficState<double>& ref, double expected, double first, double last) {
+void check_order(const traad::TrafficState<double>& ref, double expected, double above, double last) {
     const auto p = orders<Integrator>(ref);
     for (double q : p) {
         CAPTURE(q);
         CHECK(q >= expected - 0.2);
-        CHECK(q <= expected + first);  // coarse steps are still pre-asymptotic
+        CHECK(q <= expected + above);  // coarse steps are still pre-asymptotic
     }
     CHECK(std::abs(p[2] - expected) <= last);  // the finest halving is close to the theory
 }
