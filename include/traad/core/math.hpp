@@ -57,6 +57,26 @@ S max_of(const S& a, const S& b) {
     }
 }
 
+/// The largest magnitude below which a double can still have a fractional part (2^52).
+inline constexpr double max_fractional_double = 4503599627370496.0;
+
+/// x rounded toward zero, like std::trunc, by integer conversion, which is inline without
+/// SSE4.1 (std::trunc is then a library call) and vectorisable (GCC vectorises it, like
+/// std::trunc, only with -fno-trapping-math). Exact for |x| <= 2^52; larger magnitudes
+/// (already whole numbers) are clamped to ±2^52 and NaN to +2^52 first, so the conversion is
+/// always defined. The two clamps are separate selects: GCC 12 does not vectorise them nested.
+constexpr double trunc_clamped(double x) {
+    double c = x < max_fractional_double ? x : max_fractional_double;
+    c = c > -max_fractional_double ? c : -max_fractional_double;
+    return static_cast<double>(static_cast<long long>(c));
+}
+
+/// ⌊x⌋, like std::floor, by integer conversion (see `trunc_clamped`: exact for |x| <= 2^52).
+constexpr double floor_clamped(double x) {
+    const double t = trunc_clamped(x);
+    return t > x ? t - 1.0 : t;
+}
+
 /// min(a, b) by value with the library's kink rule (ties take the first argument), for
 /// doubles and duals alike; see `max_of`.
 template <class S>

@@ -43,6 +43,11 @@
 /// and dawdling adds ∂/∂σ = −dt r min(a, v_hi) (plus ∂/∂a = −dt σ r where min picks a); the
 /// length enters through the gap, ∂/∂l = −∂/∂s. n and m are piecewise constant; v_safe is
 /// continuous across their jumps (h(n+1) − h(n) = B (n dt + τ)), so those are kinks too.
+///
+/// The update has no branch (every case is a select) and n, m come from integer conversion
+/// rather than std::floor / std::trunc (library calls without SSE4.1). GCC 12 vectorises the
+/// double loop with -fno-math-errno -fno-trapping-math (the errno handling of sqrt and the
+/// possible trap of a float-to-integer conversion otherwise keep it scalar).
 
 #include <algorithm>
 #include <array>
@@ -147,21 +152,28 @@ struct KraussKernel {
         using R = promote_t<S, T>;
         const T B = decel * dt;
         // SUMO's brakeGap(v_l, b, 0) with int() truncation for the whole steps m.
-        const double m = std::trunc(value_of(v_lead) / value_of(B));
+        const double m = detail::trunc_clamped(value_of(v_lead) / value_of(B));
         const R brake_gap = dt * (m * v_lead - B * m * (m + 1.0) / 2.0);
         const R G = gap - min_gap + brake_gap - numerical_eps;
         const double g = value_of(G);
-        if (!(g > 0.0)) return {R{}, G, R{}, 0.0, m, SafeBranch::no_room};
-        if (!(g < std::numeric_limits<double>::infinity()))
-            return {R(std::numeric_limits<double>::infinity()), G, R{}, 0.0, m, SafeBranch::unconstrained};
+        const SafeBranch branch = !(g > 0.0) ? SafeBranch::no_room
+                                  : g < std::numeric_limits<double>::infinity() ? SafeBranch::exact
+                                                                                : SafeBranch::unconstrained;
         // n is a whole number of steps: computed on values (its derivative is zero). The
-        // discriminant is (2τ − dt)² + 8 dt G / B >= 0; the max only absorbs rounding.
+        // discriminant is (2τ − dt)² + 8 dt G / B >= 0; the max only absorbs rounding. Off the
+        // exact branch n is computed for G = 0 (n = 0) and the formula's result is discarded:
+        // no branch in the loop, so the double case vectorises, and no NaN is ever formed.
+        const double g_exact = branch == SafeBranch::exact ? g : 0.0;
         const double b_dt = value_of(B);
         const double t = value_of(tau);
-        const double disc = std::max(0.0, dt * dt + 4.0 * (dt * (2.0 * g / b_dt - t) + t * t));
-        const double n = std::floor(0.5 - (t + std::sqrt(disc) * -0.5) / dt);
+        const double disc = detail::max_of(0.0, dt * dt + 4.0 * (dt * (2.0 * g_exact / b_dt - t) + t * t));
+        const double n = detail::floor_clamped(0.5 - (t + std::sqrt(disc) * -0.5) / dt);
         const R h(0.5 * n * (n - 1.0) * B * dt + n * B * tau);
-        return {n * B + (G - h) / (n * dt + tau), G, h, n, m, SafeBranch::exact};
+        const R exact = n * B + (G - h) / (n * dt + tau);
+        const R value = branch == SafeBranch::exact ? exact
+                        : branch == SafeBranch::no_room ? R{}
+                                                        : R(std::numeric_limits<double>::infinity());
+        return {value, G, h, n, m, branch};
     }
 
     /// v' (m/s) from own speed v, leader speed v_l (m/s), gap s (m), step dt (s) and the
