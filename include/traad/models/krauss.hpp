@@ -49,7 +49,6 @@
 /// double loop with -fno-math-errno -fno-trapping-math (the errno handling of sqrt and the
 /// possible trap of a float-to-integer conversion otherwise keep it scalar).
 
-#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstddef>
@@ -57,7 +56,6 @@
 #include <limits>
 #include <string_view>
 #include <type_traits>
-#include <utility>
 
 #include "traad/autodiff/dual.hpp"
 #include "traad/core/errors.hpp"

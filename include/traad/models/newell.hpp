@@ -31,7 +31,6 @@
 /// rule): at c = 0 the standing branch (v' = 0, no derivative), at c = v_f the free branch.
 
 #include <array>
-#include <cmath>
 #include <cstddef>
 #include <string_view>
 #include <utility>
