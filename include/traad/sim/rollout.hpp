@@ -11,6 +11,11 @@
 /// backward pass (16 bytes per vehicle and step instead of 52 or more, and faster once the
 /// stored Jacobians would not fit in cache); `RolloutOptions::store_jacobians` keeps them
 /// instead. Both give bit-identical gradients. Cost O(N T); no 2N×2N matrix is formed.
+///
+/// J_k is what the integrator produces: a `StepJacobian` from `advance_with_jacobian` for a
+/// single-stage integrator, or the integrator's own `StepLinearisation` (from
+/// `advance_with_linearisation`, e.g. Rk4's chain of stage Jacobians) when it has one; both
+/// offer `apply_transpose`.
 
 #include <cstddef>
 #include <string>
@@ -27,6 +32,25 @@
 #include "traad/sim/step.hpp"
 
 namespace traad {
+
+namespace detail {
+
+/// An integrator that records its step as its own linear operator (`advance_with_linearisation`).
+template <class Integrator>
+concept records_linearisation = requires { typename Integrator::StepLinearisation; };
+
+/// What a rollout records per step: the integrator's `StepLinearisation` if it has one,
+/// else a `StepJacobian`.
+template <class Integrator>
+struct step_record {
+    using type = StepJacobian<double>;
+};
+template <records_linearisation Integrator>
+struct step_record<Integrator> {
+    using type = typename Integrator::StepLinearisation;
+};
+
+}  // namespace detail
 
 /// Gradient of a scalar objective: with respect to the initial state and to the parameters
 /// (in the model's parameter order, e.g. `IdmParameter`).
@@ -46,6 +70,9 @@ struct RolloutOptions {
 template <class Model, class Road, class Integrator>
 class Rollout {
 public:
+    /// The J_k of one step: `StepJacobian<double>`, or `Integrator::StepLinearisation`.
+    using StepRecord = typename detail::step_record<Integrator>::type;
+
     Rollout(Model model, Road road, Integrator integrator, RolloutOptions options = {})
         : model_(std::move(model)), road_(std::move(road)), integrator_(std::move(integrator)), options_(options) {}
 
@@ -64,9 +91,8 @@ public:
         steps_ = steps;
         for (std::size_t k = 0; k < steps; ++k) {
             if (store)
-                integrator_.advance_with_jacobian(model_, road_, states_[k], time(k), states_[k + 1], leaders_,
-                                                  jacobians_[k],
-                                                  options_.parameter_gradient ? &parameter_jacobians_[k] : nullptr);
+                linearise(states_[k], time(k), states_[k + 1], jacobians_[k],
+                          options_.parameter_gradient ? &parameter_jacobians_[k] : nullptr);
             else
                 integrator_.advance(model_, road_, states_[k], time(k), states_[k + 1], leaders_);
             if (options_.check_collisions)
@@ -78,6 +104,8 @@ public:
     std::size_t steps() const noexcept { return steps_; }
     /// s_0 … s_T.
     const std::vector<TrafficState<double>>& states() const noexcept { return states_; }
+    /// J_0 … J_{T−1}: filled only with `RolloutOptions::store_jacobians` (empty otherwise).
+    const std::vector<StepRecord>& jacobians() const noexcept { return jacobians_; }
     /// Time of state k, t0 + k·dt (s).
     double time(std::size_t k) const noexcept { return t0_ + static_cast<double>(k) * integrator_.dt(); }
 
@@ -109,14 +137,14 @@ private:
         seed(T, states_[T], lambda_);
         Eigen::VectorXd dtheta = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(Model::num_parameters));
         for (std::size_t k = T; k-- > 0;) {
-            const StepJacobian<double>* J = nullptr;
+            const StepRecord* J = nullptr;
             const ParameterJacobian<double>* P = nullptr;
             if (options_.store_jacobians) {
                 J = &jacobians_[k];
                 if (with_parameters) P = &parameter_jacobians_[k];
             } else {  // recompute J_k (and P_k) from s_k: the same code as a storing run
-                integrator_.advance_with_jacobian(model_, road_, states_[k], time(k), next_scratch_, leaders_,
-                                                  jacobian_scratch_, with_parameters ? &parameter_scratch_ : nullptr);
+                linearise(states_[k], time(k), next_scratch_, jacobian_scratch_,
+                          with_parameters ? &parameter_scratch_ : nullptr);
                 J = &jacobian_scratch_;
                 if (with_parameters) P = &parameter_scratch_;
             }
@@ -130,6 +158,15 @@ private:
             seed(k, states_[k], lambda_);
         }
         return RolloutGradient{lambda_, dtheta};
+    }
+
+    // One step from s at time t into `next`, with its J (and P when asked for).
+    void linearise(const TrafficState<double>& s, double t, TrafficState<double>& next, StepRecord& J,
+                   ParameterJacobian<double>* P) const {
+        if constexpr (detail::records_linearisation<Integrator>)
+            integrator_.advance_with_linearisation(model_, road_, s, t, next, leaders_, J, P);
+        else
+            integrator_.advance_with_jacobian(model_, road_, s, t, next, leaders_, J, P);
     }
 
     void check_size(const TrafficState<double>& g, const char* context) const {
@@ -146,12 +183,12 @@ private:
     double t0_ = 0.0;
     std::size_t steps_ = 0;
     std::vector<TrafficState<double>> states_;
-    std::vector<StepJacobian<double>> jacobians_;
+    std::vector<StepRecord> jacobians_;
     std::vector<ParameterJacobian<double>> parameter_jacobians_;
     // Scratch of the backward pass (mutable: gradients are const queries of the recording).
     mutable Leaders<double> leaders_;
     mutable TrafficState<double> lambda_, scratch_, next_scratch_;
-    mutable StepJacobian<double> jacobian_scratch_;
+    mutable StepRecord jacobian_scratch_;
     mutable ParameterJacobian<double> parameter_scratch_;
 };
 
