@@ -75,7 +75,8 @@ target_link_libraries(traad INTERFACE Eigen3::Eigen)
 
 # ---------------------------------------------------------------------------------------------
 # traad::cvodes (SUNDIALS CVODES; Debian's 6.4.1 provides SUNDIALS::cvodes and
-# SUNDIALS::nvecserial — libsundials_cvodes already contains the dense/band solvers)
+# SUNDIALS::nvecserial — libsundials_cvodes already contains the dense/band/GMRES solvers —
+# and SUNDIALS::sunlinsolklu, linked when present)
 # ---------------------------------------------------------------------------------------------
 if(NOT DEFINED TRAAD_WITH_CVODES OR TRAAD_WITH_CVODES)
   if(NOT TARGET SUNDIALS::cvodes)
@@ -87,6 +88,7 @@ if(TARGET SUNDIALS::cvodes AND TARGET SUNDIALS::nvecserial)
   set(_traad_have_sundials ON)
 endif()
 option(TRAAD_WITH_CVODES "Provide traad::cvodes (needs SUNDIALS CVODES)" ${_traad_have_sundials})
+set(TRAAD_CVODES_KLU OFF)
 
 if(TRAAD_WITH_CVODES)
   if(NOT _traad_have_sundials)
@@ -99,6 +101,12 @@ if(TRAAD_WITH_CVODES)
   add_library(traad::cvodes ALIAS traad_cvodes)
   set_target_properties(traad_cvodes PROPERTIES EXPORT_NAME cvodes)
   target_link_libraries(traad_cvodes INTERFACE traad SUNDIALS::cvodes SUNDIALS::nvecserial)
+  # The sparse KLU linear solver (CvodesLinearSolver::klu) when this SUNDIALS has it (Debian's does).
+  if(TARGET SUNDIALS::sunlinsolklu)
+    set(TRAAD_CVODES_KLU ON)
+    target_link_libraries(traad_cvodes INTERFACE SUNDIALS::sunlinsolklu)
+    target_compile_definitions(traad_cvodes INTERFACE TRAAD_CVODES_HAVE_KLU)
+  endif()
   if(DEFINED SUNDIALS_VERSION)
     message(STATUS "traad: traad::cvodes enabled (SUNDIALS ${SUNDIALS_VERSION})")
   endif()
