@@ -449,7 +449,7 @@ public:
         const std::array<double, 1> times{t_final};
         validate_problem("Cvodes::adjoint_gradient", initial, t0, times);
         const ObjectiveHooks hooks = ObjectiveHooks::of(objective);
-        return Run(*this, initial, t0, nullptr, &hooks, true).adjoint(t_final, hooks, per_vehicle_parameters);
+        return Run(*this, initial, t0, nullptr, &hooks).adjoint(t_final, hooks, per_vehicle_parameters);
     }
 
 private:
@@ -501,7 +501,7 @@ private:
     class Run {
     public:
         Run(Cvodes& owner, const TrafficState<double>& initial, double t0, const SensitivityDirections* directions,
-            const ObjectiveHooks* objective, bool adjoint = false)
+            const ObjectiveHooks* objective)
             : ode(owner.ode_), opt(owner.options_), directions(directions), objective(objective),
               y(initial.size() * 2, ctx), t0(t0) {
             ode.prepare(initial, t0);
@@ -517,7 +517,7 @@ private:
             if (opt.max_step > 0.0) cvode.check(CVodeSetMaxStep(mem, opt.max_step), "CVodeSetMaxStep");
             if (opt.min_step > 0.0) cvode.check(CVodeSetMinStep(mem, opt.min_step), "CVodeSetMinStep");
             attach_forward_solver();
-            if (opt.negative_speed == NegativeSpeedPolicy::raise && !adjoint) {
+            if (opt.negative_speed == NegativeSpeedPolicy::raise) {
                 cvode.check(CVodeRootInit(mem, static_cast<int>(ode.vehicles()), roots), "CVodeRootInit");
                 root_direction.assign(ode.vehicles(), -1);  // only downward crossings
                 cvode.check(CVodeSetRootDirection(mem, root_direction.data()), "CVodeSetRootDirection");
@@ -566,17 +566,13 @@ private:
             void* mem = cvode.get();
             const std::size_t n = ode.vehicles(), P = num_parameters;
             cvode.check(CVodeAdjInit(mem, opt.checkpoint_steps, CV_HERMITE), "CVodeAdjInit");
-            cvode.check(CVodeSetStopTime(mem, t_final), "CVodeSetStopTime");
-            // Forward sweep one step at a time, so a reversing vehicle is caught at its step.
             double t = t0;
             int ncheck = 0;
-            while (t < t_final) {
-                errors.clear();
-                const int flag = CVodeF(mem, t_final, y.get(), &t, CV_ONE_STEP, &ncheck);
-                errors.rethrow();
-                cvode.check(flag, "CVodeF");
-                if (opt.negative_speed == NegativeSpeedPolicy::raise) check_speeds(t);
-            }
+            errors.clear();
+            const int forward_flag = CVodeF(mem, t_final, y.get(), &t, CV_NORMAL, &ncheck);
+            errors.rethrow();
+            cvode.check(forward_flag, "CVodeF");
+            if (forward_flag == CV_ROOT_RETURN) throw_negative_speed(t);
             AdjointGradient out;
             out.forward = stats();
             ode.unpack(y.data(), out.final_state);
@@ -775,12 +771,6 @@ private:
             const auto i = static_cast<std::size_t>(std::find_if(found.begin(), found.end(), [](int f) { return f != 0; }) -
                                                     found.begin());
             throw_negative(i, t, y.data()[ode.v_index(i)]);
-        }
-        void check_speeds(double t) const {
-            for (std::size_t i = 0; i < ode.vehicles(); ++i) {
-                const double v = y.data()[ode.v_index(i)];
-                if (v < -opt.negative_speed_tolerance) throw_negative(i, t, v);
-            }
         }
         [[noreturn]] void throw_negative(std::size_t i, double t, double v) const {
             throw NegativeSpeedError("traad::Cvodes: the speed of vehicle " + std::to_string(i) + " is " +
