@@ -21,3 +21,6 @@ for exe in "$build"/bench/*; do
   "$exe" --benchmark_min_time="$min_time" --benchmark_out="$results/$name.json" --benchmark_out_format=json
 done
 /usr/bin/python3 "$here/report.py" "$results" "$here/../docs/benchmarks.md"
+if [ -f "$results/cvodes.json" ]; then
+  /usr/bin/python3 "$here/cvodes_report.py" "$results/cvodes.json" "$here/../docs/cvodes.md"
+fi

@@ -67,11 +67,21 @@ enum class CvodesMethod {
 
 /// The linear solver of BDF's Newton iterations (docs/cvodes.md compares them).
 enum class CvodesLinearSolver {
-    automatic,  ///< band (the right choice on lanes and rings of every size measured)
+    automatic,  ///< klu when traad::cvodes has KLU (fastest measured on lanes and rings), else band
     band,       ///< banded LU of I − γJ, analytic J, folded layout on a ring: O(N)
     klu,        ///< sparse LU (SuiteSparse KLU) of I − γJ, analytic J in CSC form: O(N)
     gmres,      ///< matrix-free unpreconditioned GMRES on the analytic JVP: O(N) per iteration
 };
+
+/// The solver `automatic` stands for in this build (others map to themselves).
+constexpr CvodesLinearSolver resolve(CvodesLinearSolver solver) noexcept {
+    if (solver != CvodesLinearSolver::automatic) return solver;
+#if defined(TRAAD_CVODES_HAVE_KLU)
+    return CvodesLinearSolver::klu;
+#else
+    return CvodesLinearSolver::band;
+#endif
+}
 
 /// What to do when the smooth model drives a speed below −`negative_speed_tolerance`.
 enum class NegativeSpeedPolicy {
@@ -630,9 +640,7 @@ private:
         static Run& of(void* data) { return *static_cast<Run*>(data); }
 
         bool has_linear_solver() const noexcept { return opt.method == CvodesMethod::bdf; }
-        CvodesLinearSolver solver_kind() const noexcept {
-            return opt.linear_solver == CvodesLinearSolver::automatic ? CvodesLinearSolver::band : opt.linear_solver;
-        }
+        CvodesLinearSolver solver_kind() const noexcept { return resolve(opt.linear_solver); }
 
         // ---- setup -------------------------------------------------------------------------
 
@@ -663,31 +671,33 @@ private:
             }
         }
 
-        // CSC structure of J (or Jᵀ): entries sorted by (column, row), duplicates merged.
+        // CSC structure of J (or Jᵀ): entries sorted by (column, row), duplicates merged, and the
+        // whole diagonal present (as structural zeros where J has none), so that CVODES' I − γJ
+        // (SUNMatScaleAddI) needs no insertions, which cost O(N) each in SUNDIALS' sparse matrix.
         SparsePattern sparse_pattern(bool transposed) const {
-            const auto& entries = ode.entries();
-            std::vector<std::size_t> order(entries.size());
-            std::iota(order.begin(), order.end(), std::size_t{0});
-            auto rc = [&](std::size_t e) {
-                const auto& en = entries[e];
-                return transposed ? std::pair{en.col, en.row} : std::pair{en.row, en.col};
+            struct Item {
+                std::size_t row, col, entry;  // entry == none: a structural zero on the diagonal
             };
-            std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-                const auto [ra, ca] = rc(a);
-                const auto [rb, cb] = rc(b);
-                return ca != cb ? ca < cb : ra < rb;
+            constexpr std::size_t none = static_cast<std::size_t>(-1);
+            const auto& entries = ode.entries();
+            std::vector<Item> items;
+            items.reserve(entries.size() + ode.dimension());
+            for (std::size_t e = 0; e < entries.size(); ++e)
+                items.push_back(transposed ? Item{entries[e].col, entries[e].row, e} : Item{entries[e].row, entries[e].col, e});
+            for (std::size_t k = 0; k < ode.dimension(); ++k) items.push_back({k, k, none});
+            std::sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
+                return a.col != b.col ? a.col < b.col : a.row < b.row;
             });
             SparsePattern p;
             p.indexptrs.assign(ode.dimension() + 1, 0);
             p.slot_of_entry.resize(entries.size());
-            for (std::size_t k = 0; k < order.size(); ++k) {
-                const auto [r, c] = rc(order[k]);
-                const bool repeat = k > 0 && rc(order[k - 1]) == std::pair{r, c};
-                if (!repeat) {
-                    p.indexvals.push_back(static_cast<sunindextype>(r));
-                    ++p.indexptrs[c + 1];
+            for (std::size_t k = 0; k < items.size(); ++k) {
+                const Item& it = items[k];
+                if (k == 0 || items[k - 1].row != it.row || items[k - 1].col != it.col) {
+                    p.indexvals.push_back(static_cast<sunindextype>(it.row));
+                    ++p.indexptrs[it.col + 1];
                 }
-                p.slot_of_entry[order[k]] = p.indexvals.size() - 1;
+                if (it.entry != none) p.slot_of_entry[it.entry] = p.indexvals.size() - 1;
             }
             std::partial_sum(p.indexptrs.begin(), p.indexptrs.end(), p.indexptrs.begin());
             return p;
