@@ -1,0 +1,261 @@
+// SumoEuler with SumoIdm: the semi-implicit position update, the speed check, the five
+// Jacobian policies (Analytic = Dual = ColouredDual = DenseDual to 1e-12, FiniteDifference to
+// 1e-6) on rings and on the figure-eight, and Rollout gradients (state and the seven IDM
+// parameters) against forward-mode duals through the same rollout, with 1 and 4 sub-steps.
+
+#include <doctest/doctest.h>
+
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include <traad/autodiff/dual.hpp>
+#include <traad/integrators/sumo_euler.hpp>
+#include <traad/jacobian/policies.hpp>
+#include <traad/models/idm.hpp>
+#include <traad/models/sumo_idm.hpp>
+#include <traad/road/figure_eight.hpp>
+#include <traad/road/open_lane.hpp>
+#include <traad/road/ring_road.hpp>
+#include <traad/sim/rollout.hpp>
+#include <traad/sim/simulation.hpp>
+#include <traad/sim/step.hpp>
+
+#include "support/scenarios.hpp"
+
+namespace {
+
+using traad::StepJacobian;
+using traad::SumoEuler;
+using traad::SumoIdm;
+using traad::SumoIdmParameters;
+using traad::TrafficState;
+
+SumoIdmParameters<> flow_with(double stepping) {
+    auto p = SumoIdmParameters<>::flow();
+    p.stepping = stepping;
+    return p;
+}
+
+// True when no vehicle's finalised speed has a kink within ±h of its inputs (FD is valid).
+bool smooth_rows(const SumoIdm<>& m, const TrafficState<double>& s, const traad::Leaders<double>& l, double dt) {
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        if (s.v[i] < 1e-3) return false;  // a standing vehicle sits on the floor of s*
+        const double gap = l.spacing[i] - m.length();
+        for (int which = 0; which < 3; ++which) {
+            const double base[3] = {s.v[i], l.v_lead[i], gap};
+            const double h = 1e-6 * std::max(1.0, std::abs(base[which])) * 4.0;
+            auto f = [&](double e) {
+                double in[3] = {base[0], base[1], base[2]};
+                in[which] += e;
+                return m.next_speed(in[0], in[1], in[2], dt);
+            };
+            const double left = (f(0.0) - f(-h)) / h, right = (f(h) - f(0.0)) / h;
+            if (std::abs(left - right) > 1e-4 * std::max(1.0, std::abs(left))) return false;
+        }
+    }
+    return true;
+}
+
+template <class Road>
+int check_policies(const SumoIdm<>& m, const Road& road, const TrafficState<double>& s, double dt, bool with_fd) {
+    const SumoEuler g{dt};
+    TrafficState<double> forward;
+    traad::Leaders<double> ws;
+    traad::step(m, road, g, s, 0.0, forward, ws);
+    StepJacobian<double> J;
+    TrafficState<double> next;
+    traad::step(m, road, g, s, 0.0, next, J, traad::jacobian::Analytic{});
+    CHECK(next.x == forward.x);
+    CHECK(next.v == forward.v);
+    const Eigen::MatrixXd A = J.to_dense();
+    const double scale = traad::test::scale_of(A);
+    auto compare = [&](auto policy, double tol) {
+        traad::step(m, road, g, s, 0.0, next, J, policy);
+        CHECK((A - J.to_dense()).cwiseAbs().maxCoeff() <= tol * scale);
+        CHECK(next.x == forward.x);
+        CHECK(next.v == forward.v);
+    };
+    compare(traad::jacobian::Dual{}, 1e-12);
+    compare(traad::jacobian::ColouredDual{}, 1e-12);
+    compare(traad::jacobian::DenseDual{}, 1e-12);
+    if (with_fd) compare(traad::jacobian::FiniteDifference{}, 1e-6);
+    return with_fd ? 1 : 0;
+}
+
+}  // namespace
+
+TEST_CASE("SumoEuler: speed from the map, then x' = x + v' dt with the new speed") {
+    const SumoIdm<> m{};
+    const traad::RingRoad ring{260.0};
+    auto s = ring.evenly_spaced(22, 3.0);
+    s.v[4] = 0.0;
+    TrafficState<double> next;
+    traad::Leaders<double> l;
+    SumoEuler{0.1}.advance(m, ring, s, 0.0, next, l);
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        CHECK(next.v[i] == m.next_speed(s.v[i], l.v_lead[i], l.spacing[i] - 5.0, 0.1));
+        CHECK(next.x[i] == s.x[i] + next.v[i] * 0.1);
+    }
+    // In place (out aliases in) gives the same.
+    auto t = s;
+    SumoEuler{0.1}.advance(m, ring, t, 0.0, t, l);
+    CHECK(t.x == next.x);
+    CHECK(t.v == next.v);
+    // A vehicle faster than v0 is refused before anything is written.
+    auto fast = s;
+    fast.v[2] = 31.0;
+    auto untouched = next;
+    CHECK_THROWS_WITH_AS(SumoEuler{0.1}.advance(m, ring, fast, 0.0, untouched, l), doctest::Contains("v[2]"),
+                         traad::InvalidArgument);
+    CHECK(untouched.x == next.x);
+    StepJacobian<double> J;
+    CHECK_THROWS_AS(SumoEuler{0.1}.advance_with_jacobian(m, ring, fast, 0.0, untouched, l, J), traad::InvalidArgument);
+    CHECK_THROWS_AS(SumoEuler{0.0}, traad::InvalidArgument);
+    static_assert(!traad::SumoSpeedModel<traad::Idm<>>, "SumoEuler refuses an ODE model");
+    static_assert(traad::SumoSpeedModel<SumoIdm<>>);
+}
+
+TEST_CASE("SumoEuler: the Jacobian policies agree on rings and an open lane, 1 and 4 sub-steps") {
+    for (double stepping : {0.25, 0.025}) {
+        CAPTURE(stepping);
+        const SumoIdm<> m{flow_with(stepping)};
+        int fd_checked = 0;
+        for (std::size_t n : {1u, 2u, 3u, 7u, 64u}) {
+            for (unsigned seed = 1; seed <= 4; ++seed) {
+                CAPTURE(n);
+                CAPTURE(seed);
+                auto sc = traad::test::random_scenario(n, seed);
+                if (n >= 3) {  // vehicle 2 closes in fast on a slow vehicle 1: it brakes at b_e
+                    sc.state.x[2] = sc.state.x[1] - 7.0;
+                    sc.state.v[1] = 2.0;
+                    sc.state.v[2] = 14.0;
+                }
+                const traad::RingRoad ring{sc.ring_length};
+                traad::Leaders<double> l;
+                ring.leaders(sc.state, 0.0, l);
+                fd_checked += check_policies(m, ring, sc.state, 0.1, smooth_rows(m, sc.state, l, 0.1));
+            }
+            auto sc = traad::test::random_scenario(n, 40 + static_cast<unsigned>(n), 5.0, 1.0, 40.0, 25.0, 0);
+            const traad::OpenLane lane{};
+            traad::Leaders<double> l;
+            lane.leaders(sc.state, 0.0, l);
+            fd_checked += check_policies(m, lane, sc.state, 0.1, smooth_rows(m, sc.state, l, 0.1));
+        }
+        CHECK(fd_checked >= 10);
+    }
+}
+
+TEST_CASE("SumoEuler: the Jacobian policies agree on the figure-eight along a run") {
+    const SumoIdm<> m{};
+    const traad::FigureEight road;
+    auto s0 = road.evenly_spaced(14, 0.0);
+    for (std::size_t i = 0; i < s0.size(); ++i) s0.x[i] += 0.4 * std::sin(1.7 * static_cast<double>(i));
+    traad::Simulation sim{m, road, SumoEuler{0.1}, s0};
+    traad::Leaders<double> l;
+    std::vector<traad::FigureEightLeader> kinds;
+    int virtual_states = 0, fd_checked = 0;
+    for (int k = 0; k < 1500; ++k) {
+        sim.step();
+        if (k % 10 != 0) continue;
+        road.leaders(sim.state(), 0.0, l, &kinds);
+        bool any = false;
+        for (auto kind : kinds) any |= kind != traad::FigureEightLeader::loop;
+        virtual_states += any;
+        fd_checked += check_policies(m, road, sim.state(), 0.1, false);
+    }
+    CHECK(virtual_states > 20);
+    CHECK(fd_checked == 0);  // FD across leader switches is covered by tests/jacobian/figure_eight.test.cpp
+}
+
+namespace {
+
+constexpr int kDirections = 9;
+using D = traad::Dual<double, kDirections>;
+
+template <class Road>
+void check_rollout(const Road& road, const TrafficState<double>& s0, std::size_t steps, double stepping) {
+    const double dt = 0.1;
+    const auto p = flow_with(stepping);
+    const std::size_t n = s0.size();
+    traad::Rollout rollout{SumoIdm<>{p}, road, SumoEuler{dt}};
+    rollout.run(s0, steps);
+    const auto grad = rollout.gradient_of_sum(
+        [&](std::size_t k, const TrafficState<double>&, TrafficState<double>& g) {
+            for (std::size_t i = 0; i < n; ++i) {
+                g.v[i] += 1.0 / static_cast<double>(n);
+                if (k == steps) g.x[i] += 1.0;
+            }
+        });
+
+    SumoIdmParameters<D> q;
+    q.idm.desired_speed = traad::seed<kDirections>(p.idm.desired_speed, 2);
+    q.idm.time_headway = traad::seed<kDirections>(p.idm.time_headway, 3);
+    q.idm.max_acceleration = traad::seed<kDirections>(p.idm.max_acceleration, 4);
+    q.idm.comfortable_deceleration = traad::seed<kDirections>(p.idm.comfortable_deceleration, 5);
+    q.idm.delta = traad::seed<kDirections>(p.idm.delta, 6);
+    q.idm.min_gap = traad::seed<kDirections>(p.idm.min_gap, 7);
+    q.idm.length = traad::seed<kDirections>(p.idm.length, 8);
+    q.emergency_deceleration = p.emergency_deceleration;
+    q.max_speed = p.max_speed;
+    q.stepping = p.stepping;
+    const SumoIdm<D> model{q};
+
+    std::array<TrafficState<double>, 2> u{TrafficState<double>(n), TrafficState<double>(n)};
+    TrafficState<D> s(n), next;
+    for (std::size_t i = 0; i < n; ++i) {
+        u[0].x[i] = std::sin(1.0 + static_cast<double>(i));
+        u[0].v[i] = std::cos(2.0 * static_cast<double>(i));
+        u[1].v[i] = (i % 3 == 0) ? 1.0 : -0.5;
+        s.x[i] = D(s0.x[i]);
+        s.v[i] = D(s0.v[i]);
+        for (std::size_t d = 0; d < 2; ++d) {
+            s.x[i].d[d] = u[d].x[i];
+            s.v[i].d[d] = u[d].v[i];
+        }
+    }
+    traad::Leaders<D> ws;
+    auto mean_speed = [&](const TrafficState<D>& st) {
+        D m{};
+        for (const auto& v : st.v) m += v;
+        return m / static_cast<double>(n);
+    };
+    D objective = mean_speed(s);
+    for (std::size_t k = 0; k < steps; ++k) {
+        SumoEuler{dt}.advance(model, road, s, rollout.time(k), next, ws);
+        REQUIRE(ws.index == rollout.jacobians()[k].leader);
+        std::swap(s, next);
+        objective += mean_speed(s);
+    }
+    for (const auto& x : s.x) objective += x;
+    for (std::size_t d = 0; d < 2; ++d) {
+        double directional = 0.0;
+        for (std::size_t i = 0; i < n; ++i)
+            directional += grad.initial_state.x[i] * u[d].x[i] + grad.initial_state.v[i] * u[d].v[i];
+        CHECK(std::abs(directional - objective.d[d]) <= 1e-10 * std::max(1.0, std::abs(objective.d[d])));
+    }
+    for (int k = 0; k < 7; ++k) {
+        CAPTURE(k);
+        const double ref = objective.d[static_cast<std::size_t>(2 + k)];
+        CHECK(std::abs(grad.parameters[k] - ref) <= 1e-10 * std::max(1.0, std::abs(ref)));
+    }
+}
+
+}  // namespace
+
+TEST_CASE("Rollout VJP gradient = forward-mode duals with SumoEuler, on the ring and the figure-eight") {
+    const traad::RingRoad ring{260.0};
+    for (double stepping : {0.25, 0.025}) {
+        CAPTURE(stepping);
+        auto s0 = ring.evenly_spaced(22, 0.0);
+        for (std::size_t i = 0; i < s0.size(); ++i) s0.x[i] += 0.3 * std::sin(static_cast<double>(i));
+        check_rollout(ring, s0, 300, stepping);
+        const traad::FigureEight road;
+        auto f0 = road.evenly_spaced(14, 2.0);
+        for (std::size_t i = 0; i < f0.size(); ++i) f0.x[i] += 0.4 * std::sin(1.7 * static_cast<double>(i));
+        check_rollout(road, f0, 300, stepping);
+    }
+}
