@@ -8,6 +8,7 @@
 #   TRAAD_BUILD_TESTS      [top level]  doctest executables tests/<family>/ + consumer tests
 #   TRAAD_BUILD_EXAMPLES   [top level]  examples/*.cpp, each with a CTest smoke test (--smoke)
 #   TRAAD_BUILD_BENCHMARKS [OFF]        bench/*.cpp against Google Benchmark
+#   TRAAD_BUILD_TOOLS      [top level]  tools/: the traad-sim command-line simulator (installed)
 #   TRAAD_WITH_CVODES      [ON if SUNDIALS is found]  define traad::cvodes
 #   TRAAD_SANITIZE         [OFF]        ASan + UBSan on tests and examples
 #   TRAAD_NATIVE           [OFF]        -march=native on benchmarks only
@@ -33,6 +34,7 @@ include(GNUInstallDirs)
 option(TRAAD_BUILD_TESTS "Build the traad tests" ${PROJECT_IS_TOP_LEVEL})
 option(TRAAD_BUILD_EXAMPLES "Build the traad examples (and their smoke tests)" ${PROJECT_IS_TOP_LEVEL})
 option(TRAAD_BUILD_BENCHMARKS "Build the traad benchmarks (needs Google Benchmark)" OFF)
+option(TRAAD_BUILD_TOOLS "Build the traad-sim command-line simulator" ${PROJECT_IS_TOP_LEVEL})
 option(TRAAD_SANITIZE "Build tests and examples with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(TRAAD_NATIVE "Compile benchmarks with -march=native" OFF)
 option(TRAAD_WERROR "Treat warnings as errors in traad's own tests, examples and benchmarks" ${PROJECT_IS_TOP_LEVEL})
@@ -109,7 +111,7 @@ endif()
 # ---------------------------------------------------------------------------------------------
 # Private helper targets for what traad builds itself (never installed or exported)
 # ---------------------------------------------------------------------------------------------
-if(TRAAD_BUILD_TESTS OR TRAAD_BUILD_EXAMPLES OR TRAAD_BUILD_BENCHMARKS)
+if(TRAAD_BUILD_TESTS OR TRAAD_BUILD_EXAMPLES OR TRAAD_BUILD_BENCHMARKS OR TRAAD_BUILD_TOOLS)
   add_library(traad_project_warnings INTERFACE)
   target_compile_options(traad_project_warnings INTERFACE
     $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:-Wall -Wextra -Wpedantic>
@@ -138,6 +140,14 @@ endif()
 
 if(TRAAD_BUILD_TESTS OR TRAAD_BUILD_EXAMPLES)
   enable_testing()
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# Tools (tools/CMakeLists.txt): traad-sim, installed with the package. Before the tests, which
+# run it (tests/traad_sim/, tests/sumo/).
+# ---------------------------------------------------------------------------------------------
+if(TRAAD_BUILD_TOOLS)
+  add_subdirectory(tools)
 endif()
 
 # ---------------------------------------------------------------------------------------------

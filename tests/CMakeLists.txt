@@ -116,3 +116,11 @@ add_test(NAME consumer_add_subdirectory
     "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_add_subdirectory"
     -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake")
 set_tests_properties(consumer_add_subdirectory PROPERTIES LABELS consumer TIMEOUT 300)
+
+# ---------------------------------------------------------------------------------------------
+# traad-sim (tests/traad_sim/): CTest runs the command-line simulator on good and bad scenarios.
+# The folder holds no *.test.cpp, so it is not a doctest family.
+# ---------------------------------------------------------------------------------------------
+if(TARGET traad-sim)
+  add_subdirectory(traad_sim)
+endif()

@@ -1,0 +1,56 @@
+# CTest runs traad-sim (tools/traad_sim.cpp) on the scenarios here (label traad_sim):
+#   good/*.txt  must run, and check_good.py recomputes their traces independently;
+#   bad/*       must fail with status 1 (2 for a bad command line) and an error that names
+#               the file, the line and the field.
+set(_exe "$<TARGET_FILE:traad-sim>")
+set(_good "${CMAKE_CURRENT_SOURCE_DIR}/good")
+set(_bad "${CMAKE_CURRENT_SOURCE_DIR}/bad")
+
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(Python3_Interpreter_FOUND)
+  foreach(_case ring_euler ring_sumo lane figure_eight_summary)
+    add_test(NAME traad_sim_${_case}
+      COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/check_good.py" "${_exe}" "${_good}" ${_case}
+        "${CMAKE_CURRENT_BINARY_DIR}/out")
+    set_tests_properties(traad_sim_${_case} PROPERTIES LABELS traad_sim TIMEOUT 300)
+  endforeach()
+else()
+  message(STATUS "traad: python3 not found; the traad-sim trace checks are not registered")
+endif()
+
+# name | arguments (separated by ^) | expected status | stderr regex
+set(_cases
+  "unknown_key|${_bad}/unknown_key.txt|1|unknown_key.txt:3: unknown key 'speed_limit'"
+  "negative_dt|${_bad}/negative_dt.txt|1|negative_dt.txt:5: dt = '-0.1': expected a finite number > 0"
+  "fractional_steps|${_bad}/fractional_steps.txt|1|fractional_steps.txt:4: steps = '1.5': expected an integer >= 0"
+  "unknown_road|${_bad}/unknown_road.txt|1|unknown_road.txt:1: road = 'circle': expected one of lane, ring, figure_eight"
+  "no_equals|${_bad}/no_equals.txt|1|no_equals.txt:3: expected `key = value`, got 'dt 0.1'"
+  "duplicate|${_bad}/duplicate.txt|1|duplicate.txt:5: dt: set twice \\(first on line 3\\)"
+  "length_on_figure_eight|${_bad}/length_on_figure_eight.txt|1|length_on_figure_eight.txt:2: length: only with road = ring"
+  "stepping_with_euler|${_bad}/stepping_with_euler.txt|1|stepping_with_euler.txt:4: stepping: only with integrator = sumo"
+  "missing_dt|${_bad}/missing_dt.txt|1|missing_dt.txt: dt: missing"
+  "small_delta|${_bad}/small_delta.txt|1|small_delta.txt:3: delta = '0.5': expected a finite number >= 1"
+  "csv_header|${_bad}/uses_csv.txt^-i^${_bad}/csv_header.csv|1|csv_header.csv:1: expected the header `id,x,v`"
+  "csv_bad_x|${_bad}/uses_csv.txt^-i^${_bad}/csv_bad_x.csv|1|csv_bad_x.csv:3: x = 'abc': expected a finite position"
+  "csv_negative_speed|${_bad}/uses_csv.txt^-i^${_bad}/csv_negative_speed.csv|1|csv_negative_speed.csv:3: v = '-1': expected a finite speed >= 0"
+  "csv_duplicate_id|${_bad}/uses_csv.txt^-i^${_bad}/csv_duplicate_id.csv|1|csv_duplicate_id.csv:3: id = 'a': duplicate"
+  "csv_two_fields|${_bad}/uses_csv.txt^-i^${_bad}/csv_two_fields.csv|1|csv_two_fields.csv:3: expected 3 fields `id,x,v`, got 2"
+  "csv_overlap|${_bad}/uses_csv.txt^-i^${_bad}/csv_overlap.csv|1|gap of vehicle 1 .* = -2, expected > 0"
+  "missing_csv|${_bad}/uses_csv.txt^-i^${_bad}/no_such.csv|1|no_such.csv: cannot open the initial state"
+  "sumo_faster_than_v0|${_bad}/sumo_v0_10.txt|1|v\\[1\\] = 12, expected <= desired_speed \\(v0\\) 10"
+  "no_scenario||2|no scenario file"
+  "unknown_option|${_bad}/uses_csv.txt^--fast|2|unknown option --fast")
+foreach(_case IN LISTS _cases)
+  string(REPLACE "|" ";" _fields "${_case}")
+  list(GET _fields 0 _name)
+  list(GET _fields 1 _args)
+  list(GET _fields 2 _code)
+  list(GET _fields 3 _regex)
+  add_test(NAME traad_sim_error_${_name}
+    COMMAND "${CMAKE_COMMAND}" "-DEXE=${_exe}" "-DARGS=${_args}" "-DCODE=${_code}" "-DSTDERR_REGEX=${_regex}"
+      -P "${CMAKE_CURRENT_SOURCE_DIR}/check.cmake")
+  set_tests_properties(traad_sim_error_${_name} PROPERTIES LABELS traad_sim TIMEOUT 60)
+  if(TRAAD_SANITIZE)
+    set_tests_properties(traad_sim_error_${_name} PROPERTIES ENVIRONMENT "${TRAAD_SANITIZE_TEST_ENV}")
+  endif()
+endforeach()
