@@ -3,6 +3,8 @@
 #   make demo            deps, Release build, run the ring_waves example from the repo root (-> out/)
 #   make test            deps, Release (-O2, assertions on) build of everything, ctest
 #   make test-sanitize   deps, Debug -O1 build with ASan + UBSan, ctest
+#   make test-sumo       deps + SUMO 1.15, Release build, the SUMO agreement tests (ctest -L sumo)
+#   make validation      as test-sumo, then regenerate docs/validation.md and its figure
 #   make bench           deps, Release -march=native build of bench/, then bench/run.sh <build dir>
 #   make clean           remove the build trees
 #
@@ -25,10 +27,10 @@ DEMO           ?= ring_waves
 DEMO_ARGS      ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help deps configure build demo test configure-sanitize test-sanitize configure-bench bench clean
+.PHONY: help deps configure build demo test configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
 
 help:
-	@sed -n '3,8p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,10p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -48,6 +50,13 @@ demo: configure
 
 test: build
 	$(CTEST) --test-dir $(BUILD) --output-on-failure -j $(JOBS) $(CTEST_ARGS)
+
+test-sumo: build
+	./scripts/install-deps.sh --sumo
+	$(CTEST) --test-dir $(BUILD) --output-on-failure -L sumo $(CTEST_ARGS)
+
+validation: test-sumo
+	/usr/bin/python3 tests/sumo/validation_report.py --traad-sim $(abspath $(BUILD))/tools/traad-sim
 
 configure-sanitize: deps
 	$(CMAKE) -S . -B $(SANITIZE_BUILD) -G $(GENERATOR) \

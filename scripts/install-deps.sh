@@ -2,6 +2,9 @@
 # Installs the Debian packages that building, testing and benchmarking traad need.
 # Idempotent: packages already present are not touched and apt is not called at all.
 # Works as root or through sudo.
+#
+#   scripts/install-deps.sh          the build, test and benchmark dependencies
+#   scripts/install-deps.sh --sumo   those and SUMO 1.15 (sumo, sumo-tools), for `make test-sumo`
 set -euo pipefail
 
 packages=(
@@ -9,6 +12,12 @@ packages=(
   libeigen3-dev libsundials-dev doctest-dev libbenchmark-dev
   python3 python3-matplotlib python3-numpy
 )
+for arg in "$@"; do
+  case "$arg" in
+    --sumo) packages+=(sumo sumo-tools) ;;
+    *) echo "install-deps: unknown option $arg (known: --sumo)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do

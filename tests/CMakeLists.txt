@@ -118,9 +118,11 @@ add_test(NAME consumer_add_subdirectory
 set_tests_properties(consumer_add_subdirectory PROPERTIES LABELS consumer TIMEOUT 300)
 
 # ---------------------------------------------------------------------------------------------
-# traad-sim (tests/traad_sim/): CTest runs the command-line simulator on good and bad scenarios.
-# The folder holds no *.test.cpp, so it is not a doctest family.
+# traad-sim (tests/traad_sim/, label traad_sim) and agreement with SUMO (tests/sumo/, label sumo,
+# skipped without SUMO): CTest runs the command-line simulator. Neither folder holds *.test.cpp,
+# so neither is a doctest family.
 # ---------------------------------------------------------------------------------------------
 if(TARGET traad-sim)
   add_subdirectory(traad_sim)
+  add_subdirectory(sumo)
 endif()

@@ -1,0 +1,31 @@
+# Agreement with SUMO (label sumo): sumo_ring.py builds a single-lane IDM ring in SUMO 1.15 and
+# the same ring in traad-sim (integrator = sumo), runs both from the same initial state and
+# requires every position and speed to agree within 1e-5 m and 1e-5 m/s over 3000 steps.
+# Without `sumo` the script exits 77 and CTest reports the tests as skipped
+# (`make test-sumo` installs SUMO and runs them).
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(NOT Python3_Interpreter_FOUND)
+  message(STATUS "traad: python3 not found; the SUMO agreement tests are not registered")
+  return()
+endif()
+
+# name | arguments of sumo_ring.py (separated by ^); K = max(1, int(0.1/stepping + 0.5))
+set(_cases
+  "idm_k1|--stepping^0.25"
+  "idm_k4|--stepping^0.025"
+  "idm_k1_moving|--stepping^0.25^--speed^8"
+  "idm_k4_dense_moving|--stepping^0.025^--vehicles^30^--length^300^--edges^12^--speed^6")
+foreach(_case IN LISTS _cases)
+  string(REPLACE "|" ";" _fields "${_case}")
+  list(GET _fields 0 _name)
+  list(GET _fields 1 _args)
+  string(REPLACE "^" ";" _fields "${_args}")
+  add_test(NAME sumo_${_name}
+    COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/sumo_ring.py"
+      --traad-sim "$<TARGET_FILE:traad-sim>" --work "${CMAKE_CURRENT_BINARY_DIR}/${_name}"
+      --steps 3000 --tolerance 1e-5 ${_fields})
+  set_tests_properties(sumo_${_name} PROPERTIES LABELS sumo SKIP_RETURN_CODE 77 TIMEOUT 600)
+  if(TRAAD_SANITIZE)
+    set_tests_properties(sumo_${_name} PROPERTIES ENVIRONMENT "${TRAAD_SANITIZE_TEST_ENV}")
+  endif()
+endforeach()
