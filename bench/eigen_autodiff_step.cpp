@@ -20,34 +20,16 @@
 
 #include <traad/traad.hpp>
 
+#include "ring_inputs.hpp"
+
 #include "eigen_autodiff_adapter.hpp"
 
 namespace {
 
-constexpr std::size_t kStates = 8;
-
-struct Inputs {
-    traad::Idm<> idm{traad::IdmParameters<>::flow_highway()};
-    traad::RingRoad ring;
-    traad::ExplicitEuler euler{0.1};
-    std::array<traad::TrafficState<double>, kStates> states;
-
-    explicit Inputs(std::size_t n) : ring(260.0 / 22.0 * static_cast<double>(n)) {
-        auto s = ring.evenly_spaced(n, 4.0);
-        for (std::size_t i = 0; i < n; i += 7) s.x[i] += 0.5;
-        traad::Simulation sim{idm, ring, euler, s};
-        sim.run(1500);
-        for (auto& st : states) {
-            sim.run(37);
-            st = sim.state();
-        }
-    }
-};
-
 // One step of the whole state in AutoDiffScalar<VectorXd>, seeded by `seed(j, derivative of
 // x_j, derivative of v_j)`, then the blocks read back by `read(i, x'_i, v'_i)`.
 template <class AD, class Seed, class Read>
-void eigen_step(const Inputs& in, const traad::TrafficState<double>& s, traad::TrafficState<AD>& a,
+void eigen_step(const traad::bench::RingInputs& in, const traad::TrafficState<double>& s, traad::TrafficState<AD>& a,
                 traad::TrafficState<AD>& b, traad::Leaders<AD>& ws, Seed&& seed, Read&& read) {
     const std::size_t n = s.size();
     a.resize(n);
@@ -62,12 +44,12 @@ void eigen_step(const Inputs& in, const traad::TrafficState<double>& s, traad::T
 
 void eigen_coloured(benchmark::State& state) {
     const auto n = static_cast<std::size_t>(state.range(0));
-    const Inputs in(n);
+    const traad::bench::RingInputs in(n);
     traad::bench::EigenColouredJacobian<> eigen;
     traad::StepJacobian<double> J;
     std::size_t k = 0;
     for (auto _ : state) {
-        eigen(in.idm, in.ring, in.euler, in.states[k++ % kStates], J);
+        eigen(in.idm, in.ring, in.euler, in.state(k++), J);
         benchmark::DoNotOptimize(J.vv.data());
         benchmark::ClobberMemory();
     }
@@ -77,7 +59,7 @@ void eigen_coloured(benchmark::State& state) {
 void eigen_dense(benchmark::State& state) {
     using AD = Eigen::AutoDiffScalar<Eigen::VectorXd>;
     const auto n = static_cast<std::size_t>(state.range(0));
-    const Inputs in(n);
+    const traad::bench::RingInputs in(n);
     const auto width = static_cast<Eigen::Index>(2 * n);
     traad::TrafficState<AD> a, b;
     traad::Leaders<AD> ws;
@@ -86,7 +68,7 @@ void eigen_dense(benchmark::State& state) {
     std::size_t k = 0;
     for (auto _ : state) {
         eigen_step<AD>(
-            in, in.states[k++ % kStates], a, b, ws,
+            in, in.state(k++), a, b, ws,
             [&](std::size_t j, auto& dx, auto& dv) {
                 dx = Eigen::VectorXd::Unit(width, 2 * static_cast<Eigen::Index>(j));
                 dv = Eigen::VectorXd::Unit(width, 2 * static_cast<Eigen::Index>(j) + 1);
@@ -107,13 +89,13 @@ void eigen_dense(benchmark::State& state) {
 
 void traad_coloured(benchmark::State& state) {
     const auto n = static_cast<std::size_t>(state.range(0));
-    const Inputs in(n);
+    const traad::bench::RingInputs in(n);
     traad::jacobian::ColouredDual policy;
     traad::StepJacobian<double> J;
     traad::TrafficState<double> out;
     std::size_t k = 0;
     for (auto _ : state) {
-        traad::step(in.idm, in.ring, in.euler, in.states[k++ % kStates], 0.0, out, J, policy);
+        traad::step(in.idm, in.ring, in.euler, in.state(k++), 0.0, out, J, policy);
         benchmark::DoNotOptimize(J.vv.data());
         benchmark::ClobberMemory();
     }

@@ -18,59 +18,43 @@
 
 #include <traad/traad.hpp>
 
+#include "ring_inputs.hpp"
+
 #include "eigen_autodiff_adapter.hpp"
 
 namespace {
 
-struct Inputs {
-    traad::Idm<> idm{traad::IdmParameters<>::flow_highway()};
-    traad::RingRoad ring;
-    traad::ExplicitEuler euler{0.1};
-    std::array<traad::TrafficState<double>, 8> states;
-
-    explicit Inputs(std::size_t n) : ring(260.0 / 22.0 * static_cast<double>(n)) {
-        auto s = ring.evenly_spaced(n, 4.0);
-        for (std::size_t i = 0; i < n; i += 7) s.x[i] += 0.5;
-        traad::Simulation sim{idm, ring, euler, s};
-        sim.run(1500);
-        for (auto& st : states) {
-            sim.run(37);
-            st = sim.state();
-        }
-    }
-};
-
 // One cold run of I iterations of a policy.
 template <class Policy>
-void run_policy(const Inputs& in, std::size_t iterations) {
+void run_policy(const traad::bench::RingInputs& in, std::size_t iterations) {
     Policy policy{};
     traad::StepJacobian<double> J;
     traad::TrafficState<double> out;
     for (std::size_t k = 0; k < iterations; ++k) {
-        traad::step(in.idm, in.ring, in.euler, in.states[k % in.states.size()], 0.0, out, J, policy);
+        traad::step(in.idm, in.ring, in.euler, in.state(k), 0.0, out, J, policy);
         benchmark::DoNotOptimize(J.vv.data());
         benchmark::ClobberMemory();
     }
 }
 
-void run_dense_analytic(const Inputs& in, std::size_t iterations) {
+void run_dense_analytic(const traad::bench::RingInputs& in, std::size_t iterations) {
     traad::jacobian::Analytic policy;
     traad::StepJacobian<double> J;
     traad::TrafficState<double> out;
     Eigen::MatrixXd dense;
     for (std::size_t k = 0; k < iterations; ++k) {
-        traad::step(in.idm, in.ring, in.euler, in.states[k % in.states.size()], 0.0, out, J, policy);
+        traad::step(in.idm, in.ring, in.euler, in.state(k), 0.0, out, J, policy);
         J.to_dense(dense);
         benchmark::DoNotOptimize(dense.data());
         benchmark::ClobberMemory();
     }
 }
 
-void run_eigen_coloured(const Inputs& in, std::size_t iterations) {
+void run_eigen_coloured(const traad::bench::RingInputs& in, std::size_t iterations) {
     traad::bench::EigenColouredJacobian<> eigen;
     traad::StepJacobian<double> J;
     for (std::size_t k = 0; k < iterations; ++k) {
-        eigen(in.idm, in.ring, in.euler, in.states[k % in.states.size()], J);
+        eigen(in.idm, in.ring, in.euler, in.state(k), J);
         benchmark::DoNotOptimize(J.vv.data());
         benchmark::ClobberMemory();
     }
@@ -78,7 +62,7 @@ void run_eigen_coloured(const Inputs& in, std::size_t iterations) {
 
 struct Method {
     const char* name;
-    void (*run)(const Inputs&, std::size_t);
+    void (*run)(const traad::bench::RingInputs&, std::size_t);
     double max_n2_iterations;  // skip when N² · I exceeds this (quadratic methods), 0: never skip
 };
 
@@ -101,7 +85,7 @@ void register_all() {
                 const std::string name = std::string("total/") + m.name + "/" + std::to_string(n) + "/" +
                                          std::to_string(iterations);
                 benchmark::RegisterBenchmark(name.c_str(), [m, n, iterations](benchmark::State& state) {
-                    const Inputs in(n);
+                    const traad::bench::RingInputs in(n);
                     for (auto _ : state) m.run(in, iterations);
                 })->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(iterations >= 1000 || work >= 1e7 ? 1 : 3);
             }

@@ -20,39 +20,20 @@
 
 #include <traad/traad.hpp>
 
+#include "ring_inputs.hpp"
+
 namespace {
-
-constexpr std::size_t kStates = 8;
-
-// Eight states of a perturbed ring of N vehicles at the Sugiyama density (260 m per 22 vehicles).
-struct Inputs {
-    traad::Idm<> idm{traad::IdmParameters<>::flow_highway()};
-    traad::RingRoad ring;
-    traad::ExplicitEuler euler{0.1};
-    std::array<traad::TrafficState<double>, kStates> states;
-
-    explicit Inputs(std::size_t n) : ring(260.0 / 22.0 * static_cast<double>(n)) {
-        auto s = ring.evenly_spaced(n, 4.0);
-        for (std::size_t i = 0; i < n; i += 7) s.x[i] += 0.5;
-        traad::Simulation sim{idm, ring, euler, s};
-        sim.run(1500);
-        for (auto& st : states) {
-            sim.run(37);
-            st = sim.state();
-        }
-    }
-};
 
 template <class Policy>
 void bench_policy(benchmark::State& state) {
     const auto n = static_cast<std::size_t>(state.range(0));
-    const Inputs in(n);
+    const traad::bench::RingInputs in(n);
     Policy policy{};
     traad::StepJacobian<double> J;
     traad::TrafficState<double> out;
     std::size_t k = 0;
     for (auto _ : state) {
-        traad::step(in.idm, in.ring, in.euler, in.states[k++ % kStates], 0.0, out, J, policy);
+        traad::step(in.idm, in.ring, in.euler, in.state(k++), 0.0, out, J, policy);
         benchmark::DoNotOptimize(J.vv.data());
         benchmark::DoNotOptimize(out.v.data());
         benchmark::ClobberMemory();
@@ -62,12 +43,12 @@ void bench_policy(benchmark::State& state) {
 
 void forward(benchmark::State& state) {
     const auto n = static_cast<std::size_t>(state.range(0));
-    const Inputs in(n);
+    const traad::bench::RingInputs in(n);
     traad::TrafficState<double> out;
     traad::Leaders<double> ws;
     std::size_t k = 0;
     for (auto _ : state) {
-        traad::step(in.idm, in.ring, in.euler, in.states[k++ % kStates], 0.0, out, ws);
+        traad::step(in.idm, in.ring, in.euler, in.state(k++), 0.0, out, ws);
         benchmark::DoNotOptimize(out.v.data());
         benchmark::ClobberMemory();
     }
@@ -76,7 +57,7 @@ void forward(benchmark::State& state) {
 
 void dense_analytic(benchmark::State& state) {
     const auto n = static_cast<std::size_t>(state.range(0));
-    const Inputs in(n);
+    const traad::bench::RingInputs in(n);
     traad::jacobian::Analytic policy;
     traad::StepJacobian<double> J;
     traad::TrafficState<double> out;
@@ -85,7 +66,7 @@ void dense_analytic(benchmark::State& state) {
     J.to_dense(dense);  // touch the 4N² doubles once, so page faults are not what is timed
     std::size_t k = 0;
     for (auto _ : state) {
-        traad::step(in.idm, in.ring, in.euler, in.states[k++ % kStates], 0.0, out, J, policy);
+        traad::step(in.idm, in.ring, in.euler, in.state(k++), 0.0, out, J, policy);
         J.to_dense(dense);
         benchmark::DoNotOptimize(dense.data());
         benchmark::ClobberMemory();

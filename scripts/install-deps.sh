@@ -5,6 +5,7 @@
 #
 #   scripts/install-deps.sh           build, test, demo and the C++ benchmarks
 #   scripts/install-deps.sh --bench   also python3-torch, the PyTorch baseline of `make bench`
+#   scripts/install-deps.sh --sumo    also SUMO 1.15 (sumo, sumo-tools), for `make test-sumo`
 set -euo pipefail
 
 packages=(
@@ -15,7 +16,8 @@ packages=(
 for arg in "$@"; do
   case "$arg" in
     --bench) packages+=(python3-torch) ;;
-    *) echo "install-deps: unknown option $arg (expected --bench)" >&2; exit 2 ;;
+    --sumo) packages+=(sumo sumo-tools) ;;
+    *) echo "install-deps: unknown option $arg (known: --bench, --sumo)" >&2; exit 2 ;;
   esac
 done
 

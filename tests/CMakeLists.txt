@@ -131,3 +131,13 @@ if(TARGET traad_tests_peers AND NOT TRAAD_TEST_DISCOVERY)
       FIXTURES_REQUIRED peers_export SKIP_RETURN_CODE 77 LABELS peers TIMEOUT 300)
   endif()
 endif()
+
+# ---------------------------------------------------------------------------------------------
+# traad-sim (tests/traad_sim/, label traad_sim) and agreement with SUMO (tests/sumo/, label sumo,
+# skipped without SUMO): CTest runs the command-line simulator. Neither folder holds *.test.cpp,
+# so neither is a doctest family.
+# ---------------------------------------------------------------------------------------------
+if(TARGET traad-sim)
+  add_subdirectory(traad_sim)
+  add_subdirectory(sumo)
+endif()
