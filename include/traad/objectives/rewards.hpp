@@ -210,6 +210,8 @@ struct JerkPenalty {
 template <FuelModel Fuel = PowerDemandFuel>
 class CombinedReward {
 public:
+    /// The authors' weights (as `paper()`).
+    CombinedReward() : CombinedReward(0.5, 0.5, 0.1) {}
     /// Throws InvalidArgument unless α, β and λ are finite and >= 0.
     CombinedReward(double alpha, double beta, double lambda, bool squared_jerk = true, Fuel fuel = Fuel{})
         : alpha_(alpha), beta_(beta), lambda_(lambda), mpg_{std::move(fuel)}, jerk_{squared_jerk} {

@@ -1,0 +1,56 @@
+#pragma once
+/// \file
+/// `EnvRandom`: the random source of one environment — the human drivers' acceleration noise,
+/// the ring length of an episode, a lane's leader profile. A 64-bit Mersenne Twister (its output
+/// sequence is fixed by the C++ standard) with the uniform and Gaussian draws computed here,
+/// not by `<random>`'s distributions, whose algorithms differ between standard libraries:
+///
+///     U = ⌊w / 2¹¹⌋ · 2⁻⁵³ ∈ [0, 1)                     (w: the next 64-bit output)
+///     Z = √(−2 ln(1 − U₁)) cos(2π U₂),  Z' = √(−2 ln(1 − U₁)) sin(2π U₂)   (Box–Muller)
+///
+/// Z' is kept and returned by the next `normal()`. The same seed gives the same numbers, draw
+/// for draw (bit-identical with the same libm); 1 − U₁ ∈ (0, 1], so the logarithm is finite.
+
+#include <cmath>
+#include <cstdint>
+#include <numbers>
+#include <random>
+
+namespace traad {
+
+/// Seeded uniform and standard-normal draws (file comment).
+class EnvRandom {
+public:
+    explicit EnvRandom(std::uint64_t seed = 0) : engine_(seed) {}
+
+    /// Restarts the sequence from `seed`.
+    void seed(std::uint64_t seed) {
+        engine_.seed(seed);
+        has_spare_ = false;
+    }
+
+    /// U in [0, 1).
+    double uniform() { return static_cast<double>(engine_() >> 11) * 0x1.0p-53; }
+    /// lo + U (hi − lo), in [lo, hi) for lo < hi.
+    double uniform(double lo, double hi) { return lo + uniform() * (hi - lo); }
+
+    /// A standard normal draw Z ~ N(0, 1).
+    double normal() {
+        if (has_spare_) {
+            has_spare_ = false;
+            return spare_;
+        }
+        const double radius = std::sqrt(-2.0 * std::log(1.0 - uniform()));
+        const double angle = 2.0 * std::numbers::pi * uniform();
+        spare_ = radius * std::sin(angle);
+        has_spare_ = true;
+        return radius * std::cos(angle);
+    }
+
+private:
+    std::mt19937_64 engine_;
+    bool has_spare_ = false;
+    double spare_ = 0.0;
+};
+
+}  // namespace traad

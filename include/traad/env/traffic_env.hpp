@@ -1,0 +1,445 @@
+#pragma once
+/// \file
+/// `TrafficEnv<Scenario, Reward, Fuel>`: a differentiable RL environment — one controlled vehicle
+/// among noisy IDM humans on the scenario's road — whose `step(a)` returns, besides observation
+/// and reward, the exact one-step gradients ∂r/∂a, ∂s'/∂a and ∂o'/∂a.
+///
+/// One step from state s at time t (vehicle c controlled, leader L(i) and spacing d_i from the road):
+///
+///     a_i  = IDM(v_i, v_L(i), d_i − l) + √dt σ ξ_i,  ξ_i ~ N(0, 1)      humans i ≠ c (FLOW's noise)
+///     a_e  = IDM(v_c, v_L(c), d_c − l)                                  the safety expert (no noise)
+///     u    = a_e                 if gating is on and a_e < threshold    (the expert brakes: its command wins)
+///            clip(a, low, high)  otherwise
+///     x'_i = x_i + v_i dt,   v'_i = max(0, v_i + a_i dt)                the paper's explicit Euler (u for c)
+///     ā_i  = (v'_i − v_i) / dt                                          the realised acceleration
+///     r    = R(v', ā, u, u_prev)   (0 when a gap of s' is <= 0: a collision, which terminates)
+///     o'   = observe(s')
+///
+/// Gradients. The action enters only through u, and u only the controlled vehicle's update:
+///
+///     ∂u/∂a  = 1 inside [low, high] (the bounds included: a tie keeps the action), 0 outside it
+///              and whenever the expert's command is applied
+///     ∂(x'_c, v'_c)/∂a   by a forward-mode dual through the integrator's own `vehicle_step`
+///              (explicit Euler: (0, dt ∂u/∂a), and (0, 0) where the speed clip is active); every
+///              other vehicle's entry of ∂s'/∂a is 0 (its update does not see u within the step)
+///     ∂r/∂a  = ∂R/∂v'_c ∂v'_c/∂a + ∂R/∂ā_c ∂v'_c/∂a / dt + ∂R/∂u ∂u/∂a   (the objective's
+///              hand-derived gradient, objectives/rewards.hpp; 0 on a collision)
+///     ∂o'/∂a = (∂o/∂s') (∂s'/∂a)   by one forward-mode dual pass of the scenario's `observe`
+///
+/// No finite differences are involved. `transition<S>` evaluates the whole step for any scalar,
+/// so a dual action gives every derivative of the step at once; the tests check the gradients
+/// of `step` against it and against central differences of `step` on copies of the environment.
+///
+/// Randomness. `reset(seed)` seeds the environment's own `EnvRandom`; the scenario draws its road
+/// and initial state from it, then every human's noise is drawn before each step in vehicle
+/// order, whatever the action. An episode is therefore a function of the seed and the actions
+/// only, and a copy of an environment steps exactly like the original.
+///
+/// Warm-up. `reset` runs `warmup_steps` steps with the expert driving the controlled vehicle
+/// (FLOW lets its simulator drive the RL vehicle then); u_prev of the first step is the last
+/// warm-up command (0 without a warm-up). A collision during the warm-up throws CollisionError.
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+#include "traad/autodiff/dual.hpp"
+#include "traad/core/errors.hpp"
+#include "traad/core/state.hpp"
+#include "traad/env/environment.hpp"
+#include "traad/env/random.hpp"
+#include "traad/integrators/explicit_euler.hpp"
+#include "traad/models/idm.hpp"
+#include "traad/objectives/fuel.hpp"
+#include "traad/objectives/rewards.hpp"
+#include "traad/road/leaders.hpp"
+
+namespace traad {
+
+namespace detail {
+
+// A kernel whose acceleration is a given command: the controlled vehicle's u.
+template <class S>
+struct CommandKernel {
+    double length;
+    S command;
+
+    template <class U>
+    S acceleration(const U&, const U&, const U&) const {
+        return command;
+    }
+};
+
+// A model's kernel plus a constant acceleration offset: a human driver's noise for one step.
+template <class Kernel>
+struct NoisyKernel {
+    Kernel base;
+    double length;
+    double noise;
+
+    template <class U>
+    auto acceleration(const U& v, const U& v_lead, const U& gap) const {
+        return base.acceleration(v, v_lead, gap) + noise;
+    }
+};
+
+// clip(a, low, high); a tie keeps a, its derivative included (the library's max/min rule).
+template <class S>
+S clip_action(const S& a, double low, double high) {
+    if (a < low) return S(low);
+    if (a > high) return S(high);
+    return a;
+}
+
+}  // namespace detail
+
+/// One controlled vehicle among IDM humans on the road of a `Scenario` (file comment).
+template <Scenario Sc, Objective Reward, FuelModel Fuel = PowerDemandFuel>
+class TrafficEnv {
+public:
+    using ScenarioType = Sc;
+    using Road = typename Sc::Road;
+
+    /// Everything one step produces, for a scalar S: double, or a dual whose derivatives are
+    /// those with respect to the action (the state before the step is a constant).
+    template <class S>
+    struct Transition {
+        TrafficState<S> state;             ///< s'
+        std::vector<S> acceleration;       ///< ā_i = (v'_i − v_i)/dt, m/s²
+        std::vector<S> observation;        ///< o'
+        Leaders<S> leaders;                ///< the road's leaders in s'
+        S command{};                       ///< u, m/s²
+        S reward{};                        ///< r (0 after a collision)
+        double expert = 0.0;               ///< a_e, m/s²
+        bool gated = false;                ///< u = a_e
+        bool collision = false;            ///< some gap of s' is <= 0
+        std::size_t collision_vehicle = 0;  ///< the first such follower
+    };
+
+    /// Throws InvalidArgument (from the scenario's `validate` or `validate(EnvSettings)`, naming
+    /// the field) before anything is built. `reset` must be called before the first `step`.
+    explicit TrafficEnv(Sc scenario = Sc{}, Reward reward = Reward{}, Fuel fuel = Fuel{})
+        : scenario_(validated(std::move(scenario))),
+          settings_(scenario_.settings()),
+          reward_(std::move(reward)),
+          fuel_(std::move(fuel)),
+          idm_(settings_.idm),
+          euler_(settings_.dt),
+          noise_scale_(settings_.noise * std::sqrt(settings_.dt)) {}
+
+    /// Starts an episode from `seed`: the scenario's road and initial state, then the warm-up.
+    /// Throws CollisionError if the warm-up collides (no episode is running then).
+    const StepResult& reset(std::uint64_t seed) {
+        running_ = false;
+        rng_.seed(seed);
+        Road road = scenario_.make_road(rng_);
+        TrafficState<double> initial = scenario_.initial_state(road, rng_);
+        if (initial.size() != settings_.vehicles)
+            detail::throw_invalid("TrafficEnv::reset", "initial_state().size()", static_cast<double>(initial.size()),
+                                  "settings().vehicles = " + std::to_string(settings_.vehicles));
+        road.validate(initial, length(), 0.0, "TrafficEnv::reset: initial state");
+        road_.emplace(std::move(road));
+        state_ = std::move(initial);
+        total_steps_ = 0;
+        episode_steps_ = 0;
+        previous_command_ = 0.0;
+        road_->leaders(state_, time(), leaders_);
+        begin_step();
+        for (std::size_t k = 0; k < settings_.warmup_steps; ++k) {
+            advance(0.0, /*expert_drives=*/true, now_);
+            if (now_.collision)
+                throw CollisionError("TrafficEnv::reset: collision during the warm-up: gap of vehicle " +
+                                         std::to_string(now_.collision_vehicle) + " <= 0 at t = " +
+                                         detail::format_number(time_of(total_steps_ + 1)) + " s",
+                                     now_.collision_vehicle, time_of(total_steps_ + 1));
+            commit(now_);
+        }
+        write_reset_result();
+        running_ = true;
+        return result_;
+    }
+
+    /// One step with action `a` (m/s², clipped to `action_bounds()`). Throws InvalidArgument for
+    /// a non-finite action and std::logic_error when no episode is running, before anything
+    /// changes; NumericalError if the step produced a non-finite state (nothing changes then).
+    const StepResult& step(double a) {
+        require_running("step");
+        if (!std::isfinite(a))
+            detail::throw_invalid("TrafficEnv::step", "action", a,
+                                  "a finite acceleration in m/s^2 (out-of-bounds values are clipped)");
+        transition(a, now_);
+        const std::size_t n = state_.size();
+        const std::size_t c = settings_.controlled;
+        const double dt = settings_.dt;
+
+        // ∂u/∂a and ∂(x'_c, v'_c)/∂a: one dual pass through the controlled vehicle's update.
+        const auto d = controlled_update(seed<1>(a, 0), false);
+        const double du = d.command.d[0];
+        const double dv = d.v.d[0];
+        StepResult& r = result_;
+        r.d_state_d_action.resize(n);
+        std::fill(r.d_state_d_action.x.begin(), r.d_state_d_action.x.end(), 0.0);
+        std::fill(r.d_state_d_action.v.begin(), r.d_state_d_action.v.end(), 0.0);
+        r.d_state_d_action.x[c] = d.x.d[0];
+        r.d_state_d_action.v[c] = dv;
+
+        if (now_.collision) {
+            r.d_reward_d_action = 0.0;
+        } else {
+            const RewardInput<double> in{now_.state.v, now_.acceleration, now_.command, previous_command_};
+            value_and_gradient(reward_, in, reward_gradient_);
+            r.d_reward_d_action = reward_gradient_.d_speed[c] * dv + reward_gradient_.d_acceleration[c] * (dv / dt) +
+                                  reward_gradient_.d_command * du;
+        }
+        observation_jvp(r.d_state_d_action, r.d_observation_d_action);
+
+        r.observation = now_.observation;
+        r.reward = now_.reward;
+        StepInfo& info = r.info;
+        info.collision = now_.collision;
+        info.collision_vehicle = now_.collision_vehicle;
+        info.fuel.resize(n);
+        for (std::size_t i = 0; i < n; ++i) info.fuel[i] = fuel_.gallons_per_second(now_.state.v[i], now_.acceleration[i]);
+        info.state = now_.state;
+        info.time = time_of(total_steps_ + 1);
+        info.action = a;
+        info.applied_action = now_.command;
+        info.expert_action = now_.expert;
+        info.gated = now_.gated;
+
+        commit(now_);
+        ++episode_steps_;
+        r.terminated = info.collision;
+        r.truncated = episode_steps_ >= settings_.horizon;
+        running_ = !(r.terminated || r.truncated);
+        return r;
+    }
+
+    /// The step from the current state with action `a` for any scalar S (a dual action gives the
+    /// derivatives of every output with respect to it), without changing the environment. Uses
+    /// the noise `step` will use. Throws as `step` does.
+    template <class S>
+    void transition(const S& a, Transition<S>& out) const {
+        require_running("transition");
+        if (!std::isfinite(value_of(a)))
+            detail::throw_invalid("TrafficEnv::transition", "action", value_of(a), "a finite acceleration in m/s^2");
+        advance(a, /*expert_drives=*/false, out);
+        const double t_next = time_of(total_steps_ + 1);
+        out.reward = out.collision ? S{}
+                                   : S(reward_.value(RewardInput<S>{out.state.v, out.acceleration, out.command,
+                                                                    S(previous_command_)}));
+        out.observation.resize(scenario_.observation_size());
+        scenario_.observe(*road_, out.state, t_next, out.leaders, settings_.controlled, std::span<S>(out.observation));
+    }
+
+    /// The result of the last `reset` or `step`.
+    const StepResult& last() const noexcept { return result_; }
+    /// True from `reset` until a step terminates or truncates the episode.
+    bool running() const noexcept { return running_; }
+    std::size_t observation_size() const { return scenario_.observation_size(); }
+    ActionBounds action_bounds() const noexcept { return settings_.action; }
+
+    /// The current traffic state (after the last step), x (m) and v (m/s).
+    const TrafficState<double>& state() const noexcept { return state_; }
+    /// The current episode's road; throws std::logic_error before the first `reset`.
+    const Road& road() const {
+        if (!road_) throw std::logic_error("traad: TrafficEnv::road: no episode yet (call reset first)");
+        return *road_;
+    }
+    /// Simulated time of the current state, s (t = 0 at the start of the warm-up).
+    double time() const noexcept { return time_of(total_steps_); }
+    /// Steps taken in this episode after the warm-up.
+    std::size_t steps() const noexcept { return episode_steps_; }
+    /// The safety expert's command a_e (m/s²) at the current state.
+    double expert_action() const noexcept { return expert_; }
+    /// u_{t−1}: the command applied in the last step, m/s².
+    double previous_command() const noexcept { return previous_command_; }
+    const EnvSettings& settings() const noexcept { return settings_; }
+    const Sc& scenario() const noexcept { return scenario_; }
+    const Reward& reward() const noexcept { return reward_; }
+    const Fuel& fuel() const noexcept { return fuel_; }
+
+private:
+    template <class S>
+    struct ControlledUpdate {
+        S command;
+        S x;
+        S v;
+        bool gated;
+    };
+
+    static Sc validated(Sc scenario) {
+        scenario.validate();
+        validate(scenario.settings(), "TrafficEnv: scenario settings");
+        return scenario;
+    }
+
+    double length() const { return settings_.idm.length; }
+    double time_of(std::size_t k) const noexcept { return static_cast<double>(k) * settings_.dt; }
+
+    void require_running(const char* who) const {
+        if (!running_)
+            throw std::logic_error(std::string("traad: TrafficEnv::") + who +
+                                   ": no episode is running (call reset first, and again after terminated or truncated)");
+    }
+
+    // The command u and the controlled vehicle's update, for any scalar.
+    template <class S>
+    ControlledUpdate<S> controlled_update(const S& a, bool expert_drives) const {
+        const std::size_t c = settings_.controlled;
+        const bool gated = expert_drives || (settings_.gating.enabled && expert_ < settings_.gating.threshold);
+        const S u = gated ? S(expert_) : detail::clip_action(a, settings_.action.low, settings_.action.high);
+        const detail::CommandKernel<S> kernel{length(), u};
+        const auto next = euler_.vehicle_step(kernel, S(state_.x[c]), S(state_.v[c]), S(leaders_.spacing[c]),
+                                              S(leaders_.v_lead[c]));
+        return {u, next.x, next.v, gated};
+    }
+
+    // s', ā, u and the collision check of one step (no reward, no observation).
+    template <class S>
+    void advance(const S& a, bool expert_drives, Transition<S>& out) const {
+        const std::size_t n = state_.size();
+        const std::size_t c = settings_.controlled;
+        const double dt = settings_.dt;
+        const double len = length();
+        out.state.resize(n);
+        out.acceleration.resize(n);
+        const double* x = state_.x.data();
+        const double* v = state_.v.data();
+        const double* spacing = leaders_.spacing.data();
+        const double* v_lead = leaders_.v_lead.data();
+        const double* noise = noise_.data();
+        idm_.with_kernel([&](const auto kernel) {
+            using Kernel = std::remove_cvref_t<decltype(kernel)>;
+            for (std::size_t i = 0; i < n; ++i) {
+                if (i == c) continue;
+                const detail::NoisyKernel<Kernel> human{kernel, len, noise[i]};
+                const auto next = euler_.vehicle_step(human, x[i], v[i], spacing[i], v_lead[i]);
+                out.state.x[i] = S(next.x);
+                out.state.v[i] = S(next.v);
+            }
+        });
+        const auto ctl = controlled_update(a, expert_drives);
+        out.state.x[c] = ctl.x;
+        out.state.v[c] = ctl.v;
+        out.command = ctl.command;
+        out.gated = ctl.gated;
+        out.expert = expert_;
+        for (std::size_t i = 0; i < n; ++i) out.acceleration[i] = (out.state.v[i] - v[i]) / dt;
+
+        const double t_next = time_of(total_steps_ + 1);
+        road_->leaders(out.state, t_next, out.leaders);
+        out.collision = false;
+        out.collision_vehicle = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            if (!(std::isfinite(value_of(out.state.x[i])) && std::isfinite(value_of(out.state.v[i]))))
+                throw NumericalError("traad: TrafficEnv: non-finite state of vehicle " + std::to_string(i) +
+                                     " at t = " + detail::format_number(t_next) + " s");
+            if (!out.collision && !(value_of(out.leaders.spacing[i]) - len > 0.0)) {
+                out.collision = true;
+                out.collision_vehicle = i;
+            }
+        }
+    }
+
+    // ∂o'/∂a = (∂o/∂s') tangent, by one dual pass of the observation at s' (= now_.state).
+    void observation_jvp(const TrafficState<double>& tangent, std::vector<double>& out) {
+        using D = Dual<double, 1>;
+        const std::size_t n = now_.state.size();
+        dual_state_.resize(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            dual_state_.x[i] = D(now_.state.x[i], {tangent.x[i]});
+            dual_state_.v[i] = D(now_.state.v[i], {tangent.v[i]});
+        }
+        const double t_next = time_of(total_steps_ + 1);
+        road_->leaders(dual_state_, t_next, dual_leaders_);
+        dual_observation_.resize(scenario_.observation_size());
+        scenario_.observe(*road_, dual_state_, t_next, dual_leaders_, settings_.controlled,
+                          std::span<D>(dual_observation_));
+        out.resize(dual_observation_.size());
+        for (std::size_t k = 0; k < out.size(); ++k) out[k] = dual_observation_[k].d[0];
+    }
+
+    // Makes `tr` the current state (its buffers take the old ones) and prepares the next step.
+    void commit(Transition<double>& tr) {
+        std::swap(state_, tr.state);
+        std::swap(leaders_, tr.leaders);
+        previous_command_ = tr.command;
+        ++total_steps_;
+        begin_step();
+    }
+
+    // Draws the humans' noise for the coming step and evaluates the expert at the current state.
+    void begin_step() {
+        const std::size_t n = state_.size();
+        const std::size_t c = settings_.controlled;
+        noise_.assign(n, 0.0);
+        if (noise_scale_ > 0.0)
+            for (std::size_t i = 0; i < n; ++i)
+                if (i != c) noise_[i] = noise_scale_ * rng_.normal();
+        expert_ = idm_.acceleration(state_.v[c], leaders_.v_lead[c], leaders_.spacing[c] - length());
+    }
+
+    void write_reset_result() {
+        const std::size_t n = state_.size();
+        StepResult& r = result_;
+        r.observation.resize(scenario_.observation_size());
+        scenario_.observe(*road_, state_, time(), leaders_, settings_.controlled, std::span<double>(r.observation));
+        r.reward = 0.0;
+        r.terminated = false;
+        r.truncated = false;
+        r.d_reward_d_action = 0.0;
+        r.d_state_d_action.resize(n);
+        std::fill(r.d_state_d_action.x.begin(), r.d_state_d_action.x.end(), 0.0);
+        std::fill(r.d_state_d_action.v.begin(), r.d_state_d_action.v.end(), 0.0);
+        r.d_observation_d_action.assign(r.observation.size(), 0.0);
+        StepInfo& info = r.info;
+        info.collision = false;
+        info.collision_vehicle = 0;
+        info.fuel.resize(n);
+        for (std::size_t i = 0; i < n; ++i) info.fuel[i] = fuel_.gallons_per_second(state_.v[i], 0.0);  // cruising
+        info.state = state_;
+        info.time = time();
+        info.action = 0.0;
+        info.applied_action = previous_command_;
+        info.expert_action = expert_;
+        info.gated = false;
+    }
+
+    Sc scenario_;
+    EnvSettings settings_;
+    Reward reward_;
+    Fuel fuel_;
+    Idm<double> idm_;
+    ExplicitEuler euler_;
+    double noise_scale_;  // √dt σ, m/s²
+
+    EnvRandom rng_;
+    std::optional<Road> road_;
+    TrafficState<double> state_;
+    Leaders<double> leaders_;    // of state_ at time()
+    std::vector<double> noise_;  // the humans' noise for the coming step, m/s²
+    double expert_ = 0.0;        // a_e at state_
+    double previous_command_ = 0.0;
+    std::size_t total_steps_ = 0;  // warm-up included
+    std::size_t episode_steps_ = 0;
+    bool running_ = false;
+
+    // Buffers reused by every step.
+    Transition<double> now_;
+    StepResult result_;
+    RewardGradient reward_gradient_;
+    TrafficState<Dual<double, 1>> dual_state_;
+    Leaders<Dual<double, 1>> dual_leaders_;
+    std::vector<Dual<double, 1>> dual_observation_;
+};
+
+}  // namespace traad
