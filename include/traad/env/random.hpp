@@ -10,6 +10,10 @@
 ///
 /// Z' is kept and returned by the next `normal()`. The same seed gives the same numbers, draw
 /// for draw (bit-identical with the same libm); 1 − U₁ ∈ (0, 1], so the logarithm is finite.
+///
+/// `derive_seed(base, k)` gives the k-th of a family of seeds from one base seed: the k-th
+/// output of SplitMix64 (Steele, Lea & Flood 2014) started at `base`, so neighbouring k give
+/// unrelated streams.
 
 #include <cmath>
 #include <cstdint>
@@ -22,6 +26,14 @@ namespace traad {
 class EnvRandom {
 public:
     explicit EnvRandom(std::uint64_t seed = 0) : engine_(seed) {}
+
+    /// The k-th seed of the family of `base`: SplitMix64's output at state base + (k + 1) γ.
+    static constexpr std::uint64_t derive_seed(std::uint64_t base, std::uint64_t k) noexcept {
+        std::uint64_t z = base + (k + 1) * 0x9e3779b97f4a7c15ULL;
+        z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+        z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+        return z ^ (z >> 31);
+    }
 
     /// Restarts the sequence from `seed`.
     void seed(std::uint64_t seed) {
