@@ -1,0 +1,131 @@
+// FLOW's "stabilizing the ring" as a traad environment: 21 noisy IDM humans and one controlled
+// vehicle on a ring whose length is drawn per episode (220–270 m), 750 warm-up steps, then the
+// horizon. Two runs from the same seed (so the same ring and the same warm-up):
+//
+//   IDM only     the controlled vehicle drives as its IDM expert (gating with threshold +inf)
+//   controlled   it follows a FollowerStopper (Stern et al. 2018): a commanded speed that ramps
+//                from 0 to min(v_L, U) to U as the gap opens past three braking-distance
+//                thresholds, turned into an acceleration (v_cmd − v)/dt, clipped to [−1, 1] m/s²;
+//                U = 3 m/s, a little above the mean speed of the stop-and-go traffic
+//
+// For each run: the mean speed and the speed standard deviation over all vehicles and steps of
+// the horizon (m/s), the fleet's fuel economy over the horizon (total distance / total fuel of the
+// Tacoma power-demand model, miles per gallon), FLOW's mean reward and the mean |u_t − u_{t−1}|.
+// The controlled run's steps are written to out/ring_env_dataset.csv (traad/io/dataset.hpp).
+// `--smoke` runs 300 steps of horizon instead of FLOW's 3000.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <string_view>
+
+#include <traad/env/ring_env.hpp>
+#include <traad/io/dataset.hpp>
+
+namespace {
+
+// FollowerStopper (Stern et al. 2018): gap (m), own and leader speed (m/s), desired speed U (m/s)
+// -> commanded speed (m/s).
+double follower_stopper(double gap, double v, double v_lead, double desired) {
+    const double dv = std::min(v_lead - v, 0.0);
+    const double dx1 = 4.5 + dv * dv / (2.0 * 1.5);
+    const double dx2 = 5.25 + dv * dv / (2.0 * 1.0);
+    const double dx3 = 6.0 + dv * dv / (2.0 * 0.5);
+    const double w = std::min(std::max(v_lead, 0.0), desired);
+    if (gap <= dx1) return 0.0;
+    if (gap <= dx2) return w * (gap - dx1) / (dx2 - dx1);
+    if (gap <= dx3) return w + (desired - w) * (gap - dx2) / (dx3 - dx2);
+    return desired;
+}
+
+struct Summary {
+    double mean_speed = 0.0, speed_std = 0.0, mpg = 0.0, mean_reward = 0.0, mean_jerk = 0.0;
+    bool collision = false;
+};
+
+// Runs one episode of `env` from `seed` with `policy(result) -> action`, optionally writing rows.
+template <class Env, class Policy>
+Summary run(Env& env, std::uint64_t seed, Policy&& policy, traad::DatasetWriter* writer) {
+    const traad::StepResult* r = &env.reset(seed);
+    const double dt = env.settings().dt;
+    double sum_v = 0.0, sum_v2 = 0.0, distance = 0.0, fuel = 0.0, reward = 0.0, jerk = 0.0;
+    double samples = 0.0, steps = 0.0, previous = r->info.applied_action;
+    Summary s;
+    while (env.running()) {
+        r = &env.step(policy(*r));
+        if (writer) writer->write(0, env.steps(), *r);
+        for (std::size_t i = 0; i < r->info.state.size(); ++i) {
+            const double v = r->info.state.v[i];
+            sum_v += v;
+            sum_v2 += v * v;
+            distance += v * dt;
+            fuel += r->info.fuel[i] * dt;
+            samples += 1.0;
+        }
+        reward += r->reward;
+        jerk += std::abs(r->info.applied_action - previous);
+        previous = r->info.applied_action;
+        steps += 1.0;
+        s.collision |= r->info.collision;
+    }
+    s.mean_speed = sum_v / samples;
+    s.speed_std = std::sqrt(std::max(0.0, sum_v2 / samples - s.mean_speed * s.mean_speed));
+    s.mpg = distance / fuel / traad::metres_per_mile;
+    s.mean_reward = reward / steps;
+    s.mean_jerk = jerk / steps;
+    return s;
+}
+
+void print(const char* name, const Summary& s) {
+    std::printf("%-12s %10.3f %10.3f %10.2f %12.4f %12.4f %s\n", name, s.mean_speed, s.speed_std, s.mpg,
+                s.mean_reward, s.mean_jerk, s.collision ? "collision" : "");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const bool smoke = argc > 1 && std::string_view(argv[1]) == "--smoke";
+    const std::uint64_t seed = 2024;
+    const double desired_speed = 3.0;  // FollowerStopper's U, m/s
+
+    traad::RingScenario scenario;  // FLOW's defaults
+    if (smoke) scenario.env.horizon = 300;
+
+    traad::RingScenario idm_only = scenario;
+    idm_only.env.gating = {true, std::numeric_limits<double>::infinity()};  // the expert always drives
+    traad::RingEnv<> baseline{idm_only};
+    const Summary a = run(baseline, seed, [](const traad::StepResult&) { return 0.0; }, nullptr);
+    const double length = baseline.road().length();
+
+    std::filesystem::create_directories("out");
+    std::ofstream csv("out/ring_env_dataset.csv");
+    traad::RingEnv<> controlled{scenario};
+    traad::DatasetWriter writer{csv, scenario.env.vehicles, controlled.observation_size()};
+    const double dt = scenario.env.dt;
+    const Summary b = run(
+        controlled, seed,
+        [&](const traad::StepResult& r) {
+            // FLOW's observation: v/15, (v_L − v)/15, spacing/270.
+            const double v = r.observation[0] * 15.0;
+            const double v_lead = v + r.observation[1] * 15.0;
+            const double gap = r.observation[2] * scenario.length_max - scenario.env.idm.length;
+            return (follower_stopper(gap, v, v_lead, desired_speed) - v) / dt;  // clipped by the env
+        },
+        &writer);
+
+    std::printf("ring of %.0f m (seed %llu), 21 IDM humans (noise 0.2 m/s^2) + 1 controlled vehicle,\n", length,
+                static_cast<unsigned long long>(seed));
+    std::printf("750 warm-up steps, then %zu steps of 0.1 s; statistics over the horizon\n", scenario.env.horizon);
+    std::printf("%-12s %10s %10s %10s %12s %12s\n", "run", "mean v", "std v", "mpg", "mean reward", "mean |du|");
+    print("IDM only", a);
+    print("controlled", b);
+    std::printf("speed std %+.1f %%, fuel economy %+.1f %% with the FollowerStopper (U = %.1f m/s)\n",
+                100.0 * (b.speed_std / a.speed_std - 1.0), 100.0 * (b.mpg / a.mpg - 1.0), desired_speed);
+    std::printf("wrote out/ring_env_dataset.csv (%zu rows: observation, actions, [x v] of 22 vehicles, reward, "
+                "gradients)\n",
+                writer.rows());
+    return 0;
+}
