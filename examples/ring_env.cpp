@@ -80,8 +80,8 @@ Summary run(Env& env, std::uint64_t seed, Policy&& policy, traad::DatasetWriter*
 }
 
 void print(const char* name, const Summary& s) {
-    std::printf("%-12s %10.3f %10.3f %10.2f %12.4f %12.4f %s\n", name, s.mean_speed, s.speed_std, s.mpg,
-                s.mean_reward, s.mean_jerk, s.collision ? "collision" : "");
+    std::printf("%-12s %10.3f %10.3f %10.2f %12.4f %12.4f%s\n", name, s.mean_speed, s.speed_std, s.mpg,
+                s.mean_reward, s.mean_jerk, s.collision ? "  collision" : "");
 }
 
 }  // namespace

@@ -1,0 +1,68 @@
+// A steady-state environment step reuses its buffers: no heap allocation once the first steps
+// have sized them. Counts calls of the global operator new (replaced for this test executable).
+
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstddef>
+#include <cstdlib>
+#include <new>
+
+#include <traad/env/figure_eight_env.hpp>
+#include <traad/env/lane_env.hpp>
+#include <traad/env/ring_env.hpp>
+
+namespace {
+std::atomic<std::size_t> allocations{0};
+}  // namespace
+
+void* operator new(std::size_t size) {
+    allocations.fetch_add(1, std::memory_order_relaxed);
+    if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+    throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+
+// Allocations during `steps` steps of a running environment after `warm` steps that size the buffers.
+template <class Env>
+std::size_t allocations_per_episode_part(Env& env, std::size_t warm, std::size_t steps) {
+    for (std::size_t k = 0; k < warm; ++k) env.step(0.1 * std::sin(static_cast<double>(k)));
+    const std::size_t before = allocations.load();
+    for (std::size_t k = 0; k < steps; ++k) env.step(0.1 * std::sin(static_cast<double>(k)));
+    return allocations.load() - before;
+}
+
+}  // namespace
+
+// The expert brakes for the small test actions when needed (gating), so no episode collides.
+TEST_CASE("Steady-state steps do not allocate (ring, lane, figure-eight; combined reward)") {
+    traad::RingScenario ring;
+    ring.env.warmup_steps = 50;
+    ring.env.gating = {true, 0.0};
+    traad::RingEnv<traad::CombinedReward<>> r{ring};
+    r.reset(1);
+    CHECK(allocations_per_episode_part(r, 3, 200) == 0);
+
+    traad::LaneScenario lane_scenario;
+    lane_scenario.env.gating = {true, 0.0};
+    traad::LaneEnv<> lane{lane_scenario};
+    lane.reset(2);
+    CHECK(allocations_per_episode_part(lane, 3, 200) == 0);
+
+    traad::FigureEightScenario<traad::RingRoad> loop{traad::RingRoad{417.0}};
+    loop.env.gating = {true, 0.0};
+    traad::FigureEightEnv<traad::RingRoad> eight{loop};
+    eight.reset(3);
+    CHECK(allocations_per_episode_part(eight, 3, 200) == 0);
+}
+
+TEST_CASE("The counter sees allocations (the test above could fail)") {
+    const std::size_t before = allocations.load();
+    traad::RingEnv<> env;
+    env.reset(4);
+    CHECK(allocations.load() > before);
+}
