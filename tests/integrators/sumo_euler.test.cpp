@@ -181,7 +181,9 @@ void check_rollout(const Road& road, const TrafficState<double>& s0, std::size_t
     const double dt = 0.1;
     const auto p = flow_with(stepping);
     const std::size_t n = s0.size();
-    traad::Rollout rollout{SumoIdm<>{p}, road, SumoEuler{dt}};
+    traad::RolloutOptions store;  // keep J_k: the test compares their leader graphs step by step
+    store.store_jacobians = true;
+    traad::Rollout rollout{SumoIdm<>{p}, road, SumoEuler{dt}, store};
     rollout.run(s0, steps);
     const auto grad = rollout.gradient_of_sum(
         [&](std::size_t k, const TrafficState<double>&, TrafficState<double>& g) {

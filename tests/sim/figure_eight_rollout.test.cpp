@@ -40,7 +40,9 @@ void check_gradients(const traad::FigureEight& road, const traad::TrafficState<d
     auto p = traad::IdmParameters<>::flow_highway();
     p.floor_interaction = floor;
     const std::size_t n = s0.size();
-    traad::Rollout rollout{traad::Idm<>{p}, road, traad::ExplicitEuler{dt}};
+    traad::RolloutOptions store;  // keep J_k: the test compares their leader graphs step by step
+    store.store_jacobians = true;
+    traad::Rollout rollout{traad::Idm<>{p}, road, traad::ExplicitEuler{dt}, store};
     rollout.run(s0, steps);
     const auto grad = rollout.gradient_of_sum(
         [&](std::size_t k, const traad::TrafficState<double>&, traad::TrafficState<double>& g) {
