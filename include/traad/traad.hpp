@@ -1,19 +1,42 @@
 #pragma once
 /// \file
-/// Everything in traad that needs no compiled dependency (only Eigen). SUNDIALS-based pieces
-/// come with their own headers and the `traad::cvodes` target.
+/// Everything in traad that needs no compiled dependency (only Eigen). The SUNDIALS-based
+/// integrator comes with its own header, `traad/integrators/cvodes.hpp`, and the
+/// `traad::cvodes` CMake target.
 
 #include "traad/autodiff/dual.hpp"
 #include "traad/autodiff/eigen.hpp"
+#include "traad/core/config.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/math.hpp"
+#include "traad/core/random.hpp"
 #include "traad/core/state.hpp"
+#include "traad/env/batch.hpp"
+#include "traad/env/environment.hpp"
+#include "traad/env/figure_eight_env.hpp"
+#include "traad/env/lane_env.hpp"
+#include "traad/env/random.hpp"
+#include "traad/env/ring_env.hpp"
+#include "traad/env/traffic_env.hpp"
+#include "traad/integrators/ballistic.hpp"
 #include "traad/integrators/explicit_euler.hpp"
+#include "traad/integrators/map_step.hpp"
+#include "traad/integrators/rk4.hpp"
+#include "traad/integrators/semi_implicit_euler.hpp"
+#include "traad/integrators/sumo_euler.hpp"
+#include "traad/integrators/vehicle_update.hpp"
+#include "traad/io/dataset.hpp"
 #include "traad/jacobian/colouring.hpp"
 #include "traad/jacobian/policies.hpp"
 #include "traad/jacobian/step_jacobian.hpp"
 #include "traad/models/concepts.hpp"
 #include "traad/models/idm.hpp"
+#include "traad/models/krauss.hpp"
+#include "traad/models/newell.hpp"
+#include "traad/models/sumo_idm.hpp"
+#include "traad/objectives/fuel.hpp"
+#include "traad/objectives/rewards.hpp"
+#include "traad/road/figure_eight.hpp"
 #include "traad/road/leaders.hpp"
 #include "traad/road/open_lane.hpp"
 #include "traad/road/ring_road.hpp"
