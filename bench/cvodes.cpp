@@ -3,9 +3,13 @@
 // nobody reverses). Tolerances rtol = atol = 1e-6 unless named.
 //
 //   forward/<solver>/N          the solution alone: BDF with band, KLU or GMRES, or Adams
-//   forward_sensitivities/N     + 7 global-parameter sensitivities (BDF, band)
-//   adjoint/N                   gradient of the time-averaged mean speed w.r.t. the 7 parameters
-//                               and the 2N initial-state components (one backward solve)
+//   lane/<solver>/N             the same on an open lane: N vehicles 11 m apart at 10 m/s behind
+//                               a leader that brakes to 4 m/s at t = 20 s and speeds up to 12 m/s
+//                               at t = 30 s
+//   forward_sensitivities/N     + 7 global-parameter sensitivities (BDF, automatic = KLU)
+//   adjoint/N/k                 gradient of the time-averaged mean speed w.r.t. the 7 parameters
+//                               and the 2N initial-state components (one backward solve), at
+//                               rtol = atol = 10^-k, k = 6, 8, 10
 //   euler_rollout/N/dt_ms       the same gradient of the paper's explicit-Euler scheme (Rollout,
 //                               chained VJPs), dt = 100 ms and 10 ms
 //   parameters_forward/P        N = 22, forward sensitivities along P per-vehicle parameters
@@ -46,7 +50,7 @@ struct Problem {
     }
 };
 
-traad::CvodesOptions options(traad::CvodesLinearSolver solver = traad::CvodesLinearSolver::band,
+traad::CvodesOptions options(traad::CvodesLinearSolver solver = traad::CvodesLinearSolver::automatic,
                              traad::CvodesMethod method = traad::CvodesMethod::bdf, double tol = 1e-6) {
     traad::CvodesOptions o;
     o.method = method;
@@ -99,6 +103,31 @@ void forward(benchmark::State& state, traad::CvodesLinearSolver solver, traad::C
     finish(state, n, steps);
 }
 
+// A platoon behind a prescribed leader (open lane), the same horizon.
+void lane(benchmark::State& state, traad::CvodesLinearSolver solver) {
+    const auto n = static_cast<std::size_t>(state.range(0));
+    std::vector<double> profile;
+    for (int k = 0; k <= 60; ++k) profile.push_back(k < 20 ? 10.0 : (k < 30 ? 4.0 : 12.0));
+    const traad::OpenLane road{traad::LeaderProfile{0.0, 1.0, profile}};
+    traad::TrafficState<double> initial(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        initial.x[i] = -11.0 * static_cast<double>(i + 1);
+        initial.v[i] = 10.0;
+    }
+    traad::Cvodes cv{traad::Idm<>{}, road, options(solver)};
+    const std::vector<double> times{kHorizon};
+    long steps = 0;
+    for (auto _ : state) {
+        const auto sol = cv.integrate(initial, 0.0, times);
+        steps = sol.stats.steps;
+        benchmark::DoNotOptimize(sol.state.v.data());
+    }
+    finish(state, n, steps);
+}
+void lane_band(benchmark::State& s) { lane(s, traad::CvodesLinearSolver::band); }
+void lane_klu(benchmark::State& s) { lane(s, traad::CvodesLinearSolver::klu); }
+void lane_gmres(benchmark::State& s) { lane(s, traad::CvodesLinearSolver::gmres); }
+
 void forward_band(benchmark::State& s) { forward(s, traad::CvodesLinearSolver::band, traad::CvodesMethod::bdf); }
 void forward_klu(benchmark::State& s) { forward(s, traad::CvodesLinearSolver::klu, traad::CvodesMethod::bdf); }
 void forward_gmres(benchmark::State& s) { forward(s, traad::CvodesLinearSolver::gmres, traad::CvodesMethod::bdf); }
@@ -124,7 +153,8 @@ void forward_sensitivities(benchmark::State& state) {
 void adjoint(benchmark::State& state) {
     const auto n = static_cast<std::size_t>(state.range(0));
     const Problem p(n);
-    traad::Cvodes cv{p.idm, p.ring, options()};
+    const double tol = std::pow(10.0, -static_cast<double>(state.range(1)));
+    traad::Cvodes cv{p.idm, p.ring, options(traad::CvodesLinearSolver::automatic, traad::CvodesMethod::bdf, tol)};
     Eigen::VectorXd g;
     long steps = 0;
     for (auto _ : state) {
@@ -205,8 +235,11 @@ BENCHMARK(forward_band)->Apply(large_sizes)->Unit(benchmark::kMillisecond);
 BENCHMARK(forward_klu)->Apply(large_sizes)->Unit(benchmark::kMillisecond);
 BENCHMARK(forward_gmres)->Apply(large_sizes)->Unit(benchmark::kMillisecond);
 BENCHMARK(forward_adams)->Apply(large_sizes)->Unit(benchmark::kMillisecond);
+BENCHMARK(lane_band)->Arg(22)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
+BENCHMARK(lane_klu)->Arg(22)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
+BENCHMARK(lane_gmres)->Arg(22)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 BENCHMARK(forward_sensitivities)->Apply(sizes)->Unit(benchmark::kMillisecond);
-BENCHMARK(adjoint)->Apply(sizes)->Unit(benchmark::kMillisecond);
+BENCHMARK(adjoint)->ArgsProduct({{22, 100, 1000}, {6, 8, 10}})->Unit(benchmark::kMillisecond);
 BENCHMARK(euler_rollout)->ArgsProduct({{22, 100, 1000}, {100, 10}})->Unit(benchmark::kMillisecond);
 BENCHMARK(parameters_forward)->Arg(1)->Arg(7)->Arg(28)->Arg(154)->Unit(benchmark::kMillisecond);
 BENCHMARK(parameters_adjoint)->Unit(benchmark::kMillisecond);

@@ -56,19 +56,33 @@ def forward_table(rows) -> list[str]:
     return out
 
 
+def lane_table(rows) -> list[str]:
+    sizes = sorted({int(name.split("/")[1]) for name in rows if name.startswith("lane_")})
+    out = ["| open lane, BDF | " + " | ".join(f"N = {n}" for n in sizes) + " | steps at the largest N |",
+           "|---|" + "---|" * (len(sizes) + 1)]
+    for key, title in [("lane_band", "band"), ("lane_klu", "KLU"), ("lane_gmres", "GMRES (JVP)")]:
+        cells = [ms(rows[f"{key}/{n}"]["ms"]) if f"{key}/{n}" in rows else "—" for n in sizes]
+        last = rows.get(f"{key}/{sizes[-1]}")
+        out.append(f"| {title} | " + " | ".join(cells) + f" | {int(last['steps']) if last else '—'} |")
+    return out
+
+
 def gradient_table(rows) -> list[str]:
     sizes = sorted({int(name.split("/")[1]) for name in rows if name.startswith("adjoint/")})
     methods = [("forward_sensitivities/{n}", "forward sensitivities (7 parameters), rtol 1e-6"),
-               ("adjoint/{n}", "adjoint (7 parameters + 2N initial state), rtol 1e-6"),
-               ("euler_rollout/{n}/100", "explicit Euler Rollout, dt = 0.1 s (paper)"),
+               ("adjoint/{n}/6", "adjoint (7 parameters + 2N initial state), rtol 1e-6"),
+               ("adjoint/{n}/8", "adjoint, rtol 1e-8"),
+               ("adjoint/{n}/10", "adjoint, rtol 1e-10"),
+               ("euler_rollout/{n}/100", "explicit Euler Rollout (chained VJPs), dt = 0.1 s (paper)"),
                ("euler_rollout/{n}/10", "explicit Euler Rollout, dt = 0.01 s")]
-    out = ["| gradient of the time-averaged mean speed | " + " | ".join(f"N = {n}" for n in sizes)
-           + " | parameter-gradient error at N = 22 |", "|---|" + "---|" * (len(sizes) + 1)]
+    out = ["| gradient of the time-averaged mean speed: CPU time (error) | " + " | ".join(f"N = {n}" for n in sizes)
+           + " |", "|---|" + "---|" * len(sizes)]
     for pattern, title in methods:
-        cells = [ms(rows[pattern.format(n=n)]["ms"]) if pattern.format(n=n) in rows else "—" for n in sizes]
-        r22 = rows.get(pattern.format(n=22))
-        err = f"{r22['rel_err']:.1e}" if r22 and r22["rel_err"] is not None else "—"
-        out.append(f"| {title} | " + " | ".join(cells) + f" | {err} |")
+        cells = []
+        for n in sizes:
+            r = rows.get(pattern.format(n=n))
+            cells.append(f"{ms(r['ms'])} ({r['rel_err']:.1e})" if r and r["rel_err"] is not None else "—")
+        out.append(f"| {title} | " + " | ".join(cells) + " |")
     return out
 
 
@@ -79,7 +93,7 @@ def parameter_table(rows) -> list[str]:
     out.append("| forward sensitivities along P directions | "
                + " | ".join(ms(rows[f"parameters_forward/{p}"]["ms"]) for p in counts) + " |")
     if "parameters_adjoint" in rows:
-        out.append("| adjoint, all 7N = 154 (and the state) | "
+        out.append("| adjoint: all 7N = 154 and the state in one solve | "
                    + " | ".join(ms(rows["parameters_adjoint"]["ms"]) for _ in counts) + " |")
     return out
 
@@ -100,6 +114,9 @@ def main() -> None:
              "Ring at the Sugiyama density, 60 s from a perturbed equilibrium, CPU time per call.",
              "", "### Forward solve", ""]
     block += forward_table(rows)
+    block += ["", "Open lane: a platoon 11 m apart at 10 m/s behind a leader braking to 4 m/s at 20 s and "
+              "speeding up to 12 m/s at 30 s.", ""]
+    block += lane_table(rows)
     block += ["", "### Gradients", "",
               "Error: max over θ of |g − g_ref| / max |g_ref| against the adjoint at rtol = atol = 1e-11. "
               "The Euler rows differentiate the discrete scheme exactly; their error is the scheme's "

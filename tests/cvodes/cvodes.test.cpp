@@ -140,6 +140,16 @@ TEST_CASE("Cvodes: the observer sees t0 and every output time; stats count the w
     }
 }
 
+TEST_CASE("Cvodes: automatic takes the band on an open lane and KLU on the folded ring") {
+    CHECK(traad::automatic_linear_solver(3, 1) == CvodesLinearSolver::band);  // open lane
+    CHECK(traad::automatic_linear_solver(1, 1) == CvodesLinearSolver::band);  // one vehicle on a ring
+#if defined(TRAAD_CVODES_HAVE_KLU)
+    CHECK(traad::automatic_linear_solver(5, 4) == CvodesLinearSolver::klu);   // folded ring
+#else
+    CHECK(traad::automatic_linear_solver(5, 4) == CvodesLinearSolver::band);
+#endif
+}
+
 TEST_CASE("Cvodes: band and KLU factor the same analytic Jacobian, so they take the same steps on the ring") {
     const traad::RingRoad ring{260.0};
     const traad::Idm<> idm{};
@@ -243,7 +253,7 @@ TEST_CASE("Cvodes: bad input is rejected before anything is integrated") {
                              o.method = CvodesMethod::adams;
                              o.linear_solver = CvodesLinearSolver::klu;
                          })),
-                         doctest::Contains("fixed-point iteration has no linear solver"), traad::InvalidArgument);
+                         doctest::Contains("linear_solver = klu, expected automatic with method = adams"), traad::InvalidArgument);
     CHECK_THROWS_AS(traad::Cvodes(idm, ring, bad([](auto& o) { o.min_step = 2.0, o.max_step = 1.0; })),
                     traad::InvalidArgument);
     CHECK_THROWS_AS(traad::Cvodes(idm, ring, bad([](auto& o) { o.negative_speed_tolerance = 0.0; })),

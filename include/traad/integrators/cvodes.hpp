@@ -6,9 +6,10 @@
 ///
 ///     ẋ_i = v_i,   v̇_i = a(v_i, v_L(i), s_i),   s_i = d_i − l           (y = [x v], 2N components)
 ///
-/// * Solution: BDF with Newton iterations on the analytic Jacobian (default; banded LU on the
-///   folded packed layout, see detail/traffic_ode.hpp), or KLU, or matrix-free GMRES on the
-///   analytic JVP; Adams with fixed-point iteration as the cheap non-stiff option.
+/// * Solution: BDF with Newton iterations on the analytic Jacobian (default), factored by
+///   sparse KLU or banded LU (on the folded layout of detail/traffic_ode.hpp, which keeps the
+///   ring's seam inside the band), or matrix-free GMRES on the analytic JVP; Adams with
+///   fixed-point iteration as the cheap non-stiff option. docs/cvodes.md compares them.
 /// * Forward sensitivities s_j = ∂y/∂p_j (CVodeSensInit, simultaneous corrector, full error
 ///   control) for global model parameters, one vehicle's parameters, or initial-state
 ///   components; CVODES gets the exact right-hand side s_j' = J s_j + ∂f/∂p_j.
@@ -67,20 +68,33 @@ enum class CvodesMethod {
 
 /// The linear solver of BDF's Newton iterations (docs/cvodes.md compares them).
 enum class CvodesLinearSolver {
-    automatic,  ///< klu when traad::cvodes has KLU (fastest measured on lanes and rings), else band
+    automatic,  ///< band where J's band is narrow (open lane: 3 below, 1 above), else klu (ring);
+                ///< band everywhere when traad::cvodes has no KLU
     band,       ///< banded LU of I − γJ, analytic J, folded layout on a ring: O(N)
     klu,        ///< sparse LU (SuiteSparse KLU) of I − γJ, analytic J in CSC form: O(N)
     gmres,      ///< matrix-free unpreconditioned GMRES on the analytic JVP: O(N) per iteration
 };
 
-/// The solver `automatic` stands for in this build (others map to themselves).
-constexpr CvodesLinearSolver resolve(CvodesLinearSolver solver) noexcept {
-    if (solver != CvodesLinearSolver::automatic) return solver;
+/// Its name ("automatic", "band", "klu", "gmres").
+constexpr const char* name(CvodesLinearSolver solver) noexcept {
+    switch (solver) {
+        case CvodesLinearSolver::automatic: return "automatic";
+        case CvodesLinearSolver::band: return "band";
+        case CvodesLinearSolver::klu: return "klu";
+        case CvodesLinearSolver::gmres: return "gmres";
+    }
+    return "?";
+}
+
+/// What `automatic` stands for, given the bandwidths of J in the packed layout: the band where it
+/// holds little more than J's non-zero diagonals (lower + upper <= 4: the open lane's 3 + 1),
+/// KLU where the band would store mostly zeros (the folded ring's 5 + 4), the band without KLU.
+constexpr CvodesLinearSolver automatic_linear_solver([[maybe_unused]] std::size_t lower,
+                                                      [[maybe_unused]] std::size_t upper) noexcept {
 #if defined(TRAAD_CVODES_HAVE_KLU)
-    return CvodesLinearSolver::klu;
-#else
-    return CvodesLinearSolver::band;
+    if (lower + upper > 4) return CvodesLinearSolver::klu;
 #endif
+    return CvodesLinearSolver::band;
 }
 
 /// What to do when the smooth model drives a speed below −`negative_speed_tolerance`.
@@ -124,12 +138,12 @@ struct CvodesOptions {
                                   "> 0");
         detail::require_positive(c + ": CvodesOptions", "negative_speed_tolerance", negative_speed_tolerance);
         if (method == CvodesMethod::adams && linear_solver != CvodesLinearSolver::automatic)
-            detail::throw_invalid(c + ": CvodesOptions", "linear_solver", static_cast<double>(linear_solver),
-                                  "automatic with method = adams (fixed-point iteration has no linear solver)");
+            throw InvalidArgument(c + ": CvodesOptions: linear_solver = " + name(linear_solver) +
+                                  ", expected automatic with method = adams (fixed-point iteration has no linear solver)");
 #if !defined(TRAAD_CVODES_HAVE_KLU)
         if (linear_solver == CvodesLinearSolver::klu)
-            detail::throw_invalid(c + ": CvodesOptions", "linear_solver", static_cast<double>(linear_solver),
-                                  "band or gmres (traad::cvodes was configured without SUNDIALS' KLU)");
+            throw InvalidArgument(c + ": CvodesOptions: linear_solver = klu, expected band or gmres "
+                                      "(traad::cvodes was configured without SUNDIALS' KLU)");
 #endif
     }
 };
@@ -640,7 +654,10 @@ private:
         static Run& of(void* data) { return *static_cast<Run*>(data); }
 
         bool has_linear_solver() const noexcept { return opt.method == CvodesMethod::bdf; }
-        CvodesLinearSolver solver_kind() const noexcept { return resolve(opt.linear_solver); }
+        CvodesLinearSolver solver_kind() const noexcept {
+            if (opt.linear_solver != CvodesLinearSolver::automatic) return opt.linear_solver;
+            return automatic_linear_solver(ode.lower_bandwidth(), ode.upper_bandwidth());
+        }
 
         // ---- setup -------------------------------------------------------------------------
 
