@@ -77,6 +77,42 @@ def step_jacobian_section(table) -> list[str]:
     return out
 
 
+def sumo_section(path: pathlib.Path) -> list[str]:
+    """docs/benchmarks.md's comparison with SUMO, from bench/sumo_throughput.py's JSON."""
+    data = json.loads(path.read_text())
+    out = [
+        "## traad and SUMO on the same rings (`bench/sumo_throughput.cpp`, `bench/sumo_throughput.py`)",
+        "",
+        "N vehicles on a ring at the Sugiyama density (260 m per 22 vehicles), FLOW's IDM, dt = 0.1 s,",
+        "the same initial state (evenly spaced, nudged, from rest). SUMO: `sumo -c ring.sumocfg` from",
+        "the command line, no output files, the ring split into edges of about 25 vehicles; its rate is",
+        "the difference of two runs (S and 3S steps) over 2S·N, so loading and insertion drop out.",
+        "traad: one step of the running simulation per iteration (Google Benchmark), `euler` = Idm +",
+        "ExplicitEuler, `SUMO-compatible` = SumoIdm + SumoEuler (SUMO's arithmetic, `pow` included).",
+        f"Measured in one run of `bench/sumo_throughput.py` with {data['sumo_version']}"
+        + (" (--quick)" if data.get("quick") else "") + f", {data.get('date', '?')}, on "
+        f"{data['machine']['cpu']} ({data['machine']['cores']} cores; 1-minute load average "
+        + " → ".join(f"{x:.1f}" for x in data["machine"].get("load_average_1min", [])) + ").",
+        "",
+        "Vehicle-steps per second of wall time (traad: real time), and the ratio to SUMO:",
+        "",
+        "| N | edges | SUMO | traad Euler IDM | × SUMO | traad SUMO-compatible IDM | × SUMO |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for c in data["cases"]:
+        out.append(f"| {c['vehicles']} | {c['edges']} ({c['vehicles_per_edge']:.0f} per edge) | "
+                   f"{c['sumo_updates_per_s']:.3g} | {c['traad_euler_steps_per_s']:.3g} | {c['ratio_euler']:.0f} | "
+                   f"{c['traad_sumo_steps_per_s']:.3g} | {c['ratio_sumo']:.0f} |")
+    out += ["", "The same by CPU time (SUMO: user + system time of the `sumo` process; traad: CPU time),",
+            "which a loaded machine disturbs less:", "",
+            "| N | SUMO | traad Euler IDM | × SUMO | traad SUMO-compatible IDM | × SUMO |",
+            "|---|---|---|---|---|---|"]
+    for c in data["cases"]:
+        out.append(f"| {c['vehicles']} | {c['sumo_updates_per_cpu_s']:.3g} | {c['traad_euler_steps_per_cpu_s']:.3g} | "
+                   f"{c['ratio_euler_cpu']:.0f} | {c['traad_sumo_steps_per_cpu_s']:.3g} | {c['ratio_sumo_cpu']:.0f} |")
+    return out
+
+
 def main() -> None:
     results = pathlib.Path(sys.argv[1])
     dst = pathlib.Path(sys.argv[2])
@@ -106,6 +142,9 @@ def main() -> None:
         ]
         lines += step_jacobian_section(table)
         lines += ["", f"Run at {context.get('date', '?')}, {context.get('mhz_per_cpu', '?')} MHz."]
+    sumo = results / "sumo_comparison.json"
+    if sumo.exists():
+        lines += [""] + sumo_section(sumo)
     dst.write_text("\n".join(lines) + "\n")
     print(f"wrote {dst}")
 

@@ -128,9 +128,10 @@ struct SumoIdmKernel {
     }
 
     // MSCFModel_IDM::_v: K sub-steps from speed v at gap `gap` behind a leader at v_lead;
-    // `g0` is s0 (follow) or 0 (free).
+    // `g0` is s0 (follow) or 0 (free). `first_power` is (v/v0)^δ, which the follow and the free
+    // loop share in their first sub-step (same operands, so the same bits as SUMO's second pow).
     template <class R>
-    R loop(R u, const R& v_lead, R gap, const T& g0, double dt) const {
+    R loop(R u, const R& v_lead, R gap, const T& g0, double dt, const R& first_power) const {
         using std::pow;
         const int k = substeps(dt);
         const double kd = static_cast<double>(k);
@@ -138,7 +139,8 @@ struct SumoIdmKernel {
             const R dv = u - v_lead;
             const R s = max_of(R{}, R(u * time_headway + u * dv / two_sqrt_ab)) + g0;
             gap = max_of(R(0.001), gap);
-            const R acc = a * (1.0 - pow(R(u / v0), delta) - (s * s) / (gap * gap));
+            const R power = it == 0 ? first_power : R(pow(R(u / v0), delta));
+            const R acc = a * (1.0 - power - (s * s) / (gap * gap));
             u = max_of(R{}, R(u + acc * dt / kd));
             gap = gap - max_of(R{}, R((u - v_lead) * dt / kd));
         }
@@ -149,11 +151,13 @@ struct SumoIdmKernel {
     template <class S>
     promote_t<S, T> next_speed(const S& v, const S& v_lead, const S& gap, double dt) const {
         using R = promote_t<S, T>;
+        using std::pow;
         const R vv = R{} + v;
+        const R power = pow(R(vv / v0), delta);
         // No leader (gap +inf, a free road): SUMO has no follow speed then, only the free one.
         const R follow = free_road(value_of(gap)) ? R(std::numeric_limits<double>::infinity())
-                                                  : loop(vv, R{} + v_lead, R{} + gap, s0, dt);
-        const R free = loop(vv, R{} + v0, R(1e6), T(0.0), dt);
+                                                  : loop(vv, R{} + v_lead, R{} + gap, s0, dt, power);
+        const R free = loop(vv, R{} + v0, R(1e6), T(0.0), dt, power);
         const R vpos = sumo_min(follow, free);
         const R emergency = max_of(R(vv - emergency_deceleration * dt), R{});
         const R vmin = sumo_min(max_of(R(vv - min_decel * dt), R{}), max_of(vpos, emergency));

@@ -1,0 +1,188 @@
+#!/usr/bin/env python3
+"""traad's forward throughput against SUMO's on identical ring scenarios, measured in one run.
+
+Usage: bench/sumo_throughput.py <bench build dir> [--out bench/results/sumo_comparison.json]
+                                [--min-time S] [--quick]
+
+For N in {22, 1000, 100000} vehicles on a ring at the Sugiyama density (260 m per 22 vehicles),
+FLOW's IDM, dt = 0.1 s, from the same initial state (evenly spaced, nudged, from rest):
+
+- traad: <build>/bench/sumo_throughput (Google Benchmark), vehicle-steps per second of
+  `euler` (Idm + ExplicitEuler) and `sumo` (SumoIdm + SumoEuler, SUMO's arithmetic);
+- SUMO: the wall time (and the CPU time) of `sumo -c ring.sumocfg` from the command line with no output files,
+  the ring split into edges of about 25 vehicles each (at least 3), every vehicle routed a few
+  edges beyond the distance it can cover. SUMO runs twice, for S and 3S steps; the difference of
+  the two wall times over 2S·N is its vehicle-updates per second with loading and insertion
+  taken out (the total-time rate is reported too).
+
+The ratio traad/SUMO divides the two rates, by wall time (traad: Google Benchmark's real time)
+and by CPU time. Everything goes to one JSON file, which bench/report.py turns into a section of
+docs/benchmarks.md.
+"""
+import argparse
+import json
+import math
+import os
+import pathlib
+import platform
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = pathlib.Path(__file__).resolve().parent
+SIZES = [22, 1000, 100000]
+DT = 0.1
+V0 = 30.0
+# SUMO steps S per size (it runs S and 3S): about 10^6 (N = 100000: 4·10^6) vehicle-updates in the
+# difference, well above the noise of loading the network and inserting the vehicles.
+SUMO_STEPS = {22: 20000, 1000: 500, 100000: 20}
+QUICK_STEPS = {22: 2000, 1000: 50, 100000: 5}
+
+
+def initial_state(n, length):
+    """bench/sumo_throughput.cpp's state: evenly spaced, nudged, rounded to 1e-2 m, at rest."""
+    xs = [round(((n - 1 - i) * length / n + 0.8 * math.sin(1.3 * i)) % length * 100.0) / 100.0 for i in range(n)]
+    front = max(range(n), key=lambda i: xs[i])
+    return [xs[(front + i) % n] for i in range(n)]
+
+
+def sumo_env():
+    env = dict(os.environ)
+    if "SUMO_HOME" not in env and pathlib.Path("/usr/share/sumo").is_dir():
+        env["SUMO_HOME"] = "/usr/share/sumo"
+    return env
+
+
+def check(cmd, cwd):
+    out = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=sumo_env())
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({out.returncode}): {out.stderr[-2000:]}")
+    return out
+
+
+def write_ring(work, n, steps):
+    length = 260.0 / 22.0 * n
+    edges = max(3, round(n / 25))  # 2 edges between 2 nodes would be a U-turn pair
+    radius = length / (2.0 * math.pi)
+    seg = round(length / edges, 2)  # netconvert keeps 2 decimals; declare what it will write
+    nodes = ["<nodes>"] + [
+        f'  <node id="n{k}" x="{radius * math.cos(2 * math.pi * k / edges):.4f}" '
+        f'y="{radius * math.sin(2 * math.pi * k / edges):.4f}" type="priority"/>' for k in range(edges)] + ["</nodes>"]
+    (work / "ring.nod.xml").write_text("\n".join(nodes) + "\n")
+    xml_edges = ["<edges>"] + [
+        f'  <edge id="e{k}" from="n{k}" to="n{(k + 1) % edges}" numLanes="1" speed="{V0}" length="{seg:.2f}"/>'
+        for k in range(edges)] + ["</edges>"]
+    (work / "ring.edg.xml").write_text("\n".join(xml_edges) + "\n")
+    check([shutil.which("netconvert"), "--node-files", "ring.nod.xml", "--edge-files", "ring.edg.xml",
+           "--no-internal-links", "true", "--no-turnarounds", "true", "--output-file", "ring.net.xml"], work)
+    ring = seg * edges
+    ahead = math.ceil(V0 * steps * DT / seg) + 3  # edges a vehicle could reach, plus a margin
+    rows = ['<routes>',
+            '  <vType id="idm" carFollowModel="IDM" accel="1" decel="1.5" emergencyDecel="9" tau="1" '
+            'minGap="2" length="5" maxSpeed="55.55" delta="4" speedFactor="1" speedDev="0" sigma="0"/>']
+    for i, x in enumerate(initial_state(n, ring)):
+        k = min(int(x // seg), edges - 1)
+        route = " ".join(f"e{(k + j) % edges}" for j in range(ahead))
+        rows.append(f'  <vehicle id="v{i}" type="idm" depart="0" departPos="{x - k * seg:.2f}" departSpeed="0">'
+                    f'<route edges="{route}"/></vehicle>')
+    rows.append("</routes>")
+    (work / "ring.rou.xml").write_text("\n".join(rows) + "\n")
+    (work / "ring.sumocfg").write_text(f"""<configuration>
+  <input><net-file value="ring.net.xml"/><route-files value="ring.rou.xml"/></input>
+  <time><begin value="0"/><end value="{(steps + 1) * DT!r}"/><step-length value="{DT!r}"/></time>
+  <processing><time-to-teleport value="-1"/></processing>
+  <report><no-step-log value="true"/><no-warnings value="true"/></report>
+</configuration>
+""")
+    return edges
+
+
+def sumo_times(n, steps, tmp):
+    """Wall time and CPU time (user + sys) of one `sumo` run, s; and the number of edges."""
+    work = pathlib.Path(tmp) / f"n{n}_s{steps}"
+    work.mkdir(parents=True, exist_ok=True)
+    edges = write_ring(work, n, steps)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    check([shutil.which("sumo"), "-c", "ring.sumocfg"], work)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, edges
+
+
+def traad_rates(build, min_time, tmp):
+    exe = pathlib.Path(build) / "bench" / "sumo_throughput"
+    if not exe.exists():
+        raise RuntimeError(f"{exe} not found: build the benchmarks first (make bench)")
+    out = pathlib.Path(tmp) / "traad.json"
+    subprocess.run([str(exe), f"--benchmark_min_time={min_time}", f"--benchmark_out={out}",
+                    "--benchmark_out_format=json"], check=True, stdout=subprocess.DEVNULL)
+    data = json.loads(out.read_text())
+    rates = {}
+    for b in data["benchmarks"]:
+        name, n = b["name"].split("/")[:2]
+        scale = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
+        # vehicle-steps per second of wall time and of CPU time
+        rates[(name, int(n))] = (int(n) / (b["real_time"] * scale), int(n) / (b["cpu_time"] * scale))
+    return rates, data["context"]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("build")
+    ap.add_argument("--out", default=str(HERE / "results" / "sumo_comparison.json"))
+    ap.add_argument("--min-time", type=float, default=0.5)
+    ap.add_argument("--quick", action="store_true", help="fewer SUMO steps and a short traad run")
+    args = ap.parse_args()
+    if shutil.which("sumo") is None or shutil.which("netconvert") is None:
+        print("sumo_throughput: sumo and netconvert are needed (scripts/install-deps.sh --sumo)")
+        return 1
+    steps_for = QUICK_STEPS if args.quick else SUMO_STEPS
+    load_before = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        rates, context = traad_rates(args.build, 0.05 if args.quick else args.min_time, tmp)
+        version = check([shutil.which("sumo"), "--version"], tmp).stdout.splitlines()[0]
+        cases = []
+        for n in SIZES:
+            s = steps_for[n]
+            w1, c1, edges = sumo_times(n, s, tmp)
+            w3, c3, _ = sumo_times(n, 3 * s, tmp)
+            sumo_wall = n * 2 * s / (w3 - w1) if w3 > w1 else float("nan")
+            sumo_cpu = n * 2 * s / (c3 - c1) if c3 > c1 else float("nan")
+            euler, compat = rates[("euler", n)], rates[("sumo", n)]
+            case = {
+                "vehicles": n, "edges": edges, "vehicles_per_edge": n / edges,
+                "sumo_steps": [s, 3 * s], "sumo_wall_s": [w1, w3], "sumo_cpu_s": [c1, c3],
+                "sumo_updates_per_s": sumo_wall, "sumo_updates_per_cpu_s": sumo_cpu,
+                "sumo_updates_per_s_including_load": n * 3 * s / w3,
+                "traad_euler_steps_per_s": euler[0], "traad_euler_steps_per_cpu_s": euler[1],
+                "traad_sumo_steps_per_s": compat[0], "traad_sumo_steps_per_cpu_s": compat[1],
+                "ratio_euler": euler[0] / sumo_wall, "ratio_sumo": compat[0] / sumo_wall,
+                "ratio_euler_cpu": euler[1] / sumo_cpu, "ratio_sumo_cpu": compat[1] / sumo_cpu,
+            }
+            cases.append(case)
+            print(f"N = {n}: SUMO {sumo_wall:.3g} updates/s ({edges} edges), traad euler {euler[0]:.3g} "
+                  f"(x{case['ratio_euler']:.0f}), sumo-compatible {compat[0]:.3g} (x{case['ratio_sumo']:.0f})")
+    cpu = "?"
+    if pathlib.Path("/proc/cpuinfo").exists():
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    result = {"machine": {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+                          "load_average_1min": [load_before[0], os.getloadavg()[0]]},
+              "sumo_version": version, "date": context.get("date"), "quick": args.quick,
+              "dt": DT, "cases": cases}
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
