@@ -60,8 +60,8 @@ int main(int argc, char** argv) {
     options.rtol = options.atol = 1e-9;
     traad::Cvodes cvodes{idm, ring, options};
 
-    const auto mean_speed = traad::MeanSpeed::time_averaged(horizon);
-    const auto amplitude = traad::SpeedVariance::at_end();
+    const auto mean_speed = traad::MeanSpeedObjective::time_averaged(horizon);
+    const auto amplitude = traad::SpeedVarianceObjective::at_end();
     const auto all = traad::SensitivityDirections::all_parameters(7);
 
     const auto fwd_v = cvodes.forward_gradient(initial, 0.0, horizon, all, mean_speed);

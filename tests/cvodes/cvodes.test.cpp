@@ -140,6 +140,16 @@ TEST_CASE("Cvodes: the observer sees t0 and every output time; stats count the w
     }
 }
 
+TEST_CASE("Cvodes: automatic takes the band on an open lane and KLU on the folded ring") {
+    CHECK(traad::automatic_linear_solver(3, 1) == CvodesLinearSolver::band);  // open lane
+    CHECK(traad::automatic_linear_solver(1, 1) == CvodesLinearSolver::band);  // one vehicle on a ring
+#if defined(TRAAD_CVODES_HAVE_KLU)
+    CHECK(traad::automatic_linear_solver(5, 4) == CvodesLinearSolver::klu);   // folded ring
+#else
+    CHECK(traad::automatic_linear_solver(5, 4) == CvodesLinearSolver::band);
+#endif
+}
+
 TEST_CASE("Cvodes: band and KLU factor the same analytic Jacobian, so they take the same steps on the ring") {
     const traad::RingRoad ring{260.0};
     const traad::Idm<> idm{};
@@ -199,7 +209,7 @@ TEST_CASE("Cvodes: a reversing vehicle is located by root-finding and raised, or
 
         // The adjoint's forward sweep (CVodeF) finds the same root; so do forward sensitivities.
         try {
-            cv.adjoint_gradient(approaching, 0.0, 20.0, traad::MeanSpeed::at_end());
+            cv.adjoint_gradient(approaching, 0.0, 20.0, traad::MeanSpeedObjective::at_end());
             FAIL("expected NegativeSpeedError");
         } catch (const traad::NegativeSpeedError& e) {
             CHECK(e.vehicle() == 0);
@@ -243,7 +253,7 @@ TEST_CASE("Cvodes: bad input is rejected before anything is integrated") {
                              o.method = CvodesMethod::adams;
                              o.linear_solver = CvodesLinearSolver::klu;
                          })),
-                         doctest::Contains("fixed-point iteration has no linear solver"), traad::InvalidArgument);
+                         doctest::Contains("linear_solver = klu, expected automatic with method = adams"), traad::InvalidArgument);
     CHECK_THROWS_AS(traad::Cvodes(idm, ring, bad([](auto& o) { o.min_step = 2.0, o.max_step = 1.0; })),
                     traad::InvalidArgument);
     CHECK_THROWS_AS(traad::Cvodes(idm, ring, bad([](auto& o) { o.negative_speed_tolerance = 0.0; })),
@@ -291,9 +301,9 @@ TEST_CASE("Cvodes: bad input is rejected before anything is integrated") {
     wrong.vehicle_parameters.clear();
     wrong.initial_state = {{30, traad::StateComponent::speed}};
     CHECK_THROWS_AS(cv.forward_sensitivities(s0, 0.0, V{1.0}, wrong), traad::InvalidArgument);
-    CHECK_THROWS_AS(cv.adjoint_gradient(s0, 0.0, -1.0, traad::MeanSpeed::at_end()), traad::InvalidArgument);
-    CHECK_THROWS_AS(traad::MeanSpeed::time_averaged(0.0), traad::InvalidArgument);
-    CHECK_THROWS_AS(traad::SpeedVariance(std::nan(""), 1.0), traad::InvalidArgument);
+    CHECK_THROWS_AS(cv.adjoint_gradient(s0, 0.0, -1.0, traad::MeanSpeedObjective::at_end()), traad::InvalidArgument);
+    CHECK_THROWS_AS(traad::MeanSpeedObjective::time_averaged(0.0), traad::InvalidArgument);
+    CHECK_THROWS_AS(traad::SpeedVarianceObjective(std::nan(""), 1.0), traad::InvalidArgument);
 }
 
 TEST_CASE("Cvodes: CVODES failures surface as SolverError with the function and SUNDIALS' flag name") {
@@ -315,7 +325,7 @@ TEST_CASE("Cvodes: CVODES failures surface as SolverError with the function and 
             CHECK(e.sundials_message().find("mxstep") != std::string::npos);
         }
         try {
-            cv.adjoint_gradient(s0, 0.0, 60.0, traad::MeanSpeed::at_end());
+            cv.adjoint_gradient(s0, 0.0, 60.0, traad::MeanSpeedObjective::at_end());
             FAIL("expected SolverError");
         } catch (const traad::SolverError& e) {
             CHECK(e.function() == "CVodeF");  // the forward sweep of the adjoint

@@ -200,9 +200,9 @@ namespace {
 
 // Terminal speed variance plus the time-averaged mean speed: both parts of Φ at once.
 struct VarianceAndMeanSpeed {
-    traad::SpeedVariance variance = traad::SpeedVariance::at_end();
-    traad::MeanSpeed mean;
-    explicit VarianceAndMeanSpeed(double duration) : mean(traad::MeanSpeed::time_averaged(duration)) {}
+    traad::SpeedVarianceObjective variance = traad::SpeedVarianceObjective::at_end();
+    traad::MeanSpeedObjective mean;
+    explicit VarianceAndMeanSpeed(double duration) : mean(traad::MeanSpeedObjective::time_averaged(duration)) {}
     double terminal(const TrafficState<double>& s) const { return variance.terminal(s) + mean.terminal(s); }
     void add_terminal_gradient(const TrafficState<double>& s, TrafficState<double>& g) const {
         variance.add_terminal_gradient(s, g);
@@ -304,9 +304,9 @@ TEST_CASE("adjoint gradient = forward-sensitivity gradient = dual gradient: term
     const traad::RingRoad ring{7.0 * 260.0 / 22.0};  // the Sugiyama density: waves grow
     const auto s0 = perturbed_ring(ring, 7);
     const double T = 30.0;
-    check_adjoint(ring, s0, T, traad::SpeedVariance::at_end(), [](const TrafficState<D>& s) { return dual_variance(s); },
+    check_adjoint(ring, s0, T, traad::SpeedVarianceObjective::at_end(), [](const TrafficState<D>& s) { return dual_variance(s); },
                   false, 1e-11);
-    check_adjoint(ring, s0, T, traad::MeanSpeed::time_averaged(T), [](const TrafficState<D>&) { return D{}; }, true,
+    check_adjoint(ring, s0, T, traad::MeanSpeedObjective::time_averaged(T), [](const TrafficState<D>&) { return D{}; }, true,
                   1e-11);
     check_adjoint(ring, s0, T, VarianceAndMeanSpeed(T), [](const TrafficState<D>& s) { return dual_variance(s); }, true,
                   1e-11);

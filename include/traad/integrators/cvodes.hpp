@@ -6,9 +6,10 @@
 ///
 ///     ẋ_i = v_i,   v̇_i = a(v_i, v_L(i), s_i),   s_i = d_i − l           (y = [x v], 2N components)
 ///
-/// * Solution: BDF with Newton iterations on the analytic Jacobian (default; banded LU on the
-///   folded packed layout, see detail/traffic_ode.hpp), or KLU, or matrix-free GMRES on the
-///   analytic JVP; Adams with fixed-point iteration as the cheap non-stiff option.
+/// * Solution: BDF with Newton iterations on the analytic Jacobian (default), factored by
+///   sparse KLU or banded LU (on the folded layout of detail/traffic_ode.hpp, which keeps the
+///   ring's seam inside the band), or matrix-free GMRES on the analytic JVP; Adams with
+///   fixed-point iteration as the cheap non-stiff option. docs/cvodes.md compares them.
 /// * Forward sensitivities s_j = ∂y/∂p_j (CVodeSensInit, simultaneous corrector, full error
 ///   control) for global model parameters, one vehicle's parameters, or initial-state
 ///   components; CVODES gets the exact right-hand side s_j' = J s_j + ∂f/∂p_j.
@@ -26,7 +27,7 @@
 ///
 ///     traad::Cvodes cv{traad::Idm<>{}, traad::RingRoad{260.0}};
 ///     cv.integrate(state, 0.0, times, [](const traad::TrafficState<double>& s, double t) { … });
-///     auto g = cv.adjoint_gradient(state, 0.0, 60.0, traad::MeanSpeed::time_averaged(60.0));
+///     auto g = cv.adjoint_gradient(state, 0.0, 60.0, traad::MeanSpeedObjective::time_averaged(60.0));
 ///
 /// Every SUNDIALS failure throws `SolverError` (function, flag name, SUNDIALS' message); bad
 /// input throws `InvalidArgument` before anything is integrated.
@@ -67,20 +68,33 @@ enum class CvodesMethod {
 
 /// The linear solver of BDF's Newton iterations (docs/cvodes.md compares them).
 enum class CvodesLinearSolver {
-    automatic,  ///< klu when traad::cvodes has KLU (fastest measured on lanes and rings), else band
+    automatic,  ///< band where J's band is narrow (open lane: 3 below, 1 above), else klu (ring);
+                ///< band everywhere when traad::cvodes has no KLU
     band,       ///< banded LU of I − γJ, analytic J, folded layout on a ring: O(N)
     klu,        ///< sparse LU (SuiteSparse KLU) of I − γJ, analytic J in CSC form: O(N)
     gmres,      ///< matrix-free unpreconditioned GMRES on the analytic JVP: O(N) per iteration
 };
 
-/// The solver `automatic` stands for in this build (others map to themselves).
-constexpr CvodesLinearSolver resolve(CvodesLinearSolver solver) noexcept {
-    if (solver != CvodesLinearSolver::automatic) return solver;
+/// Its name ("automatic", "band", "klu", "gmres").
+constexpr const char* name(CvodesLinearSolver solver) noexcept {
+    switch (solver) {
+        case CvodesLinearSolver::automatic: return "automatic";
+        case CvodesLinearSolver::band: return "band";
+        case CvodesLinearSolver::klu: return "klu";
+        case CvodesLinearSolver::gmres: return "gmres";
+    }
+    return "?";
+}
+
+/// What `automatic` stands for, given the bandwidths of J in the packed layout: the band where it
+/// holds little more than J's non-zero diagonals (lower + upper <= 4: the open lane's 3 + 1),
+/// KLU where the band would store mostly zeros (the folded ring's 5 + 4), the band without KLU.
+constexpr CvodesLinearSolver automatic_linear_solver([[maybe_unused]] std::size_t lower,
+                                                      [[maybe_unused]] std::size_t upper) noexcept {
 #if defined(TRAAD_CVODES_HAVE_KLU)
-    return CvodesLinearSolver::klu;
-#else
-    return CvodesLinearSolver::band;
+    if (lower + upper > 4) return CvodesLinearSolver::klu;
 #endif
+    return CvodesLinearSolver::band;
 }
 
 /// What to do when the smooth model drives a speed below −`negative_speed_tolerance`.
@@ -124,12 +138,12 @@ struct CvodesOptions {
                                   "> 0");
         detail::require_positive(c + ": CvodesOptions", "negative_speed_tolerance", negative_speed_tolerance);
         if (method == CvodesMethod::adams && linear_solver != CvodesLinearSolver::automatic)
-            detail::throw_invalid(c + ": CvodesOptions", "linear_solver", static_cast<double>(linear_solver),
-                                  "automatic with method = adams (fixed-point iteration has no linear solver)");
+            throw InvalidArgument(c + ": CvodesOptions: linear_solver = " + name(linear_solver) +
+                                  ", expected automatic with method = adams (fixed-point iteration has no linear solver)");
 #if !defined(TRAAD_CVODES_HAVE_KLU)
         if (linear_solver == CvodesLinearSolver::klu)
-            detail::throw_invalid(c + ": CvodesOptions", "linear_solver", static_cast<double>(linear_solver),
-                                  "band or gmres (traad::cvodes was configured without SUNDIALS' KLU)");
+            throw InvalidArgument(c + ": CvodesOptions: linear_solver = klu, expected band or gmres "
+                                      "(traad::cvodes was configured without SUNDIALS' KLU)");
 #endif
     }
 };
@@ -242,17 +256,17 @@ private:
 }  // namespace detail
 
 /// Mean speed v̄ = (1/N) Σ v_i (m/s): Φ = w_T v̄(T) + w_I ∫ v̄ dt.
-class MeanSpeed : public detail::SpeedFunctional<MeanSpeed> {
+class MeanSpeedObjective : public detail::SpeedFunctional<MeanSpeedObjective> {
 public:
-    static constexpr const char* name = "MeanSpeed";
+    static constexpr const char* name = "MeanSpeedObjective";
     using SpeedFunctional::SpeedFunctional;
     /// (1/duration) ∫ v̄ dt, the time-averaged mean speed over a horizon of `duration` s (> 0).
-    static MeanSpeed time_averaged(double duration) {
-        detail::require_positive("MeanSpeed::time_averaged", "duration", duration);
-        return MeanSpeed(0.0, 1.0 / duration);
+    static MeanSpeedObjective time_averaged(double duration) {
+        detail::require_positive("MeanSpeedObjective::time_averaged", "duration", duration);
+        return MeanSpeedObjective(0.0, 1.0 / duration);
     }
     /// v̄(T).
-    static MeanSpeed at_end() { return MeanSpeed(1.0, 0.0); }
+    static MeanSpeedObjective at_end() { return MeanSpeedObjective(1.0, 0.0); }
 
     static double value(const TrafficState<double>& s) {
         return std::accumulate(s.v.begin(), s.v.end(), 0.0) / static_cast<double>(s.size());
@@ -265,27 +279,27 @@ public:
 
 /// Speed variance (1/N) Σ (v_i − v̄)² (m²/s²), the amplitude of stop-and-go waves:
 /// Φ = w_T var(T) + w_I ∫ var dt.
-class SpeedVariance : public detail::SpeedFunctional<SpeedVariance> {
+class SpeedVarianceObjective : public detail::SpeedFunctional<SpeedVarianceObjective> {
 public:
-    static constexpr const char* name = "SpeedVariance";
+    static constexpr const char* name = "SpeedVarianceObjective";
     using SpeedFunctional::SpeedFunctional;
     /// (1/duration) ∫ var dt over a horizon of `duration` s (> 0).
-    static SpeedVariance time_averaged(double duration) {
-        detail::require_positive("SpeedVariance::time_averaged", "duration", duration);
-        return SpeedVariance(0.0, 1.0 / duration);
+    static SpeedVarianceObjective time_averaged(double duration) {
+        detail::require_positive("SpeedVarianceObjective::time_averaged", "duration", duration);
+        return SpeedVarianceObjective(0.0, 1.0 / duration);
     }
     /// var(T).
-    static SpeedVariance at_end() { return SpeedVariance(1.0, 0.0); }
+    static SpeedVarianceObjective at_end() { return SpeedVarianceObjective(1.0, 0.0); }
 
     static double value(const TrafficState<double>& s) {
-        const double mean = MeanSpeed::value(s);
+        const double mean = MeanSpeedObjective::value(s);
         double sum = 0.0;
         for (double v : s.v) sum += (v - mean) * (v - mean);
         return sum / static_cast<double>(s.size());
     }
     // ∂var/∂v_i = (2/N)(v_i − v̄) (the v̄ terms cancel since Σ (v_j − v̄) = 0).
     static void add_gradient(const TrafficState<double>& s, double w, TrafficState<double>& g) {
-        const double mean = MeanSpeed::value(s);
+        const double mean = MeanSpeedObjective::value(s);
         const double d = 2.0 * w / static_cast<double>(s.size());
         for (std::size_t i = 0; i < s.size(); ++i) g.v[i] += d * (s.v[i] - mean);
     }
@@ -640,7 +654,10 @@ private:
         static Run& of(void* data) { return *static_cast<Run*>(data); }
 
         bool has_linear_solver() const noexcept { return opt.method == CvodesMethod::bdf; }
-        CvodesLinearSolver solver_kind() const noexcept { return resolve(opt.linear_solver); }
+        CvodesLinearSolver solver_kind() const noexcept {
+            if (opt.linear_solver != CvodesLinearSolver::automatic) return opt.linear_solver;
+            return automatic_linear_solver(ode.lower_bandwidth(), ode.upper_bandwidth());
+        }
 
         // ---- setup -------------------------------------------------------------------------
 
