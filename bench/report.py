@@ -139,6 +139,8 @@ def rollout_section(roll, torch) -> list[str]:
         cells = [ratio(a[ka.format(n)] / b[kb.format(n)]) if ka.format(n) in a and kb.format(n) in b else "—"
                  for n in (512, 4096)]
         out.append(f"| {label} | " + " | ".join(cells) + " |")
+    return out
+
 
 def sumo_section(path: pathlib.Path) -> list[str]:
     """docs/benchmarks.md's comparison with SUMO, from bench/sumo_throughput.py's JSON."""
@@ -223,6 +225,14 @@ def main() -> None:
               "Gradient of the sum of final speeds with respect to the initial state over T = 100 steps.", ""]
     lines += rollout_section(roll, torch)
 
+    cvodes_doc = dst.parent / "cvodes.md"
+    if cvodes_doc.exists() and "<!-- cvodes-bench:begin -->" in cvodes_doc.read_text():
+        text = cvodes_doc.read_text()
+        block = text[text.index("<!-- cvodes-bench:begin -->") + len("<!-- cvodes-bench:begin -->"):
+                     text.index("<!-- cvodes-bench:end -->")]
+        lines += ["", "## CVODES (`bench/cvodes.cpp`)", "",
+                  "Copied from docs/cvodes.md, where `bench/cvodes_report.py` writes it from bench/results/cvodes.json.",
+                  block.replace("\n### ", "\n### CVODES: ")]
     sumo = results / "sumo_comparison.json"
     if sumo.exists():
         lines += [""] + sumo_section(sumo)
