@@ -139,6 +139,8 @@ def rollout_section(roll, torch) -> list[str]:
         cells = [ratio(a[ka.format(n)] / b[kb.format(n)]) if ka.format(n) in a and kb.format(n) in b else "—"
                  for n in (512, 4096)]
         out.append(f"| {label} | " + " | ".join(cells) + " |")
+    return out
+
 
 def sumo_section(path: pathlib.Path) -> list[str]:
     """docs/benchmarks.md's comparison with SUMO, from bench/sumo_throughput.py's JSON."""
@@ -173,6 +175,68 @@ def sumo_section(path: pathlib.Path) -> list[str]:
     for c in data["cases"]:
         out.append(f"| {c['vehicles']} | {c['sumo_updates_per_cpu_s']:.3g} | {c['traad_euler_steps_per_cpu_s']:.3g} | "
                    f"{c['ratio_euler_cpu']:.0f} | {c['traad_sumo_steps_per_cpu_s']:.3g} | {c['ratio_sumo_cpu']:.0f} |")
+    return out
+
+
+ENV_TITLES = {"ring": "RingEnv (FLOW's ring, 22 vehicles, 260 m)",
+              "figure_eight": "FigureEightEnv<FigureEight> (FLOW's figure-eight, 14 vehicles)"}
+
+
+def env_section(env_path: pathlib.Path, traci_path: pathlib.Path) -> list[str]:
+    """Environment steps per second (bench/env_step.cpp) and FLOW's TraCI path (bench/traci_ring.py)."""
+    data = json.loads(env_path.read_text())
+    ctx = data["context"]
+    scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}
+    rate, ns, cpu = {}, {}, {}
+    for b in data["benchmarks"]:
+        if b.get("run_type", "iteration") != "iteration":
+            continue
+        rate[b["name"].removesuffix("/real_time")] = b["items_per_second"]
+        ns[b["name"].removesuffix("/real_time")] = b["real_time"] * scale[b["time_unit"]]
+        cpu[b["name"].removesuffix("/real_time")] = b["cpu_time"] * scale[b["time_unit"]]
+    batches = sorted({int(k.split("/")[2]) for k in rate if "_batch/" in k})
+    load = ctx.get("load_avg", [])
+    out = ["## Environments (`bench/env_step.cpp`, `bench/traci_ring.py`)", "",
+           "Environment steps per second of wall time with the one-step gradients (the normal",
+           "`step(a)`: observation, reward, info and ∂r/∂a, ∂s'/∂a, ∂o'/∂a), FLOW's settings, gating on,",
+           "8 prepared actions cycled, episodes reset outside the timer. Batched: `EnvBatch` on 2 threads",
+           "(the calling one included); a batch step counts each of its environments.",
+           "Measured by `<bench build>/bench/env_step` (bench/run.sh), "
+           f"{ctx.get('date', '?')}; 1/5/15-minute load average when it started: "
+           + " / ".join(f"{x:.1f}" for x in load) + f" on {ctx.get('num_cpus', '?')} CPUs (other work on the",
+           "machine takes cores from the batch's second thread).", "",
+           "| environment | 1 thread | 1 thread, per CPU second | "
+           + " | ".join(f"batch of {n}, 2 threads" for n in batches) + " |",
+           "|---|---|---|" + "---|" * len(batches)]
+    for key, title in ENV_TITLES.items():
+        single = f"env_step/{key}/1"
+        cells = [f"{rate[single]:.3g}" if single in rate else "—", f"{1e9 / cpu[single]:.3g}" if single in cpu else "—"]
+        cells += [f"{rate[f'env_step/{key}_batch/{n}']:.3g}" if f"env_step/{key}_batch/{n}" in rate else "—"
+                  for n in batches]
+        out.append(f"| {title} | " + " | ".join(cells) + " |")
+    if traci_path.exists():
+        traci = json.loads(traci_path.read_text())
+        tctx = traci["context"]
+        t = {b["name"]: b["real_time"] * scale[b["time_unit"]] for b in traci["benchmarks"]}
+        ring = ns.get("env_step/ring/1")
+        out += ["", "FLOW steps its environments through SUMO over TraCI. The same ring in SUMO "
+                f"({tctx.get('sumo', '?')}, {tctx.get('vehicles', '?')} vehicles, "
+                f"{tctx.get('ring_length', 0):.0f} m, dt = {tctx.get('dt', '?')} s),",
+                "one step = `setSpeed` of the controlled vehicle, `simulationStep`, and every vehicle's",
+                "position and speed read back; measured by `" + tctx.get("command", "bench/traci_ring.py") + "`",
+                f"({tctx.get('steps', '?')} steps, {tctx.get('date', '?')}):", "",
+                "| TraCI step | time per step | steps/s | TraCI step time / traad RingEnv step time |",
+                "|---|---|---|---|"]
+        labels = {"traci_ring_step/22": "getters (2N calls a step)",
+                  "traci_ring_step_subscribed/22": "subscriptions (FLOW's kernel)"}
+        for name, label in labels.items():
+            if name in t:
+                r = ratio(t[name] / ring) if ring else "—"
+                out.append(f"| {label} | {fmt(t[name])} | {1e9 / t[name]:.3g} | {r} |")
+        if ring:
+            out += ["", f"traad RingEnv step with gradients, one thread: {fmt(ring)} of wall time "
+                    f"({fmt(cpu['env_step/ring/1'])} of CPU time). The TraCI times are wall time of the Python",
+                    "client and the `sumo` process together, measured in a separate run on the same machine."]
     return out
 
 
@@ -226,6 +290,9 @@ def main() -> None:
     sumo = results / "sumo_comparison.json"
     if sumo.exists():
         lines += [""] + sumo_section(sumo)
+    env = results / "env_step.json"
+    if env.exists():
+        lines += [""] + env_section(env, results / "traci.json")
     dst.write_text("\n".join(lines) + "\n")
     print(f"wrote {dst}")
 

@@ -32,6 +32,16 @@ else
   echo "== PyTorch not installed: skipping the torch baseline"
 fi
 
+# FLOW's path: SUMO stepped over TraCI on the ring of bench/env_step.cpp (sumo, sumo-tools).
+if /usr/bin/python3 -c "import sys; sys.path.append('/usr/share/sumo/tools'); import traci" 2>/dev/null; then
+  echo "== traci_ring.py"
+  quick_flag=""
+  [ "${BENCH_QUICK:-0}" = 1 ] && quick_flag="--quick"
+  /usr/bin/python3 "$here/traci_ring.py" "$results/traci.json" $quick_flag
+else
+  echo "== traci (sumo-tools) not installed: skipping the TraCI baseline"
+fi
+
 /usr/bin/python3 "$here/plot_runtime.py" "$results" "$here/../docs/img"
 /usr/bin/python3 "$here/report.py" "$results" "$here/../docs/benchmarks.md"
 if [ -f "$results/cvodes.json" ]; then

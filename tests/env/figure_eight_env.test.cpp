@@ -1,6 +1,6 @@
-// FigureEightEnv over a stand-in loop: the figure-eight road (issue 3) is not on this branch, so a
-// RingRoad of FLOW's figure-eight length plays the loop without the crossing. Checks FLOW's
-// settings, the 28-value observation and its wrap, desired_velocity, and the one-step gradients.
+// FigureEightEnv over a RingRoad of FLOW's figure-eight length: the loop without the crossing
+// (figure_eight_road_env.test.cpp runs the real FigureEight). Checks FLOW's settings, the
+// 28-value observation and its wrap, desired_velocity, and the one-step gradients.
 
 #include <doctest/doctest.h>
 

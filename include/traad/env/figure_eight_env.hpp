@@ -6,7 +6,8 @@
 ///     road      a closed single-lane loop of length ℓ that crosses itself (FLOW: ring radius 30 m,
 ///               ℓ ≈ 417 m); at the crossing the road supplies a virtual leader
 ///     reset     N = 14 vehicles (13 humans, vehicle 0 controlled) evenly spaced, x_i = (N − 1 − i) ℓ / N,
-///               standing
+///               standing; a road with `evenly_spaced(N, speed)` (`FigureEight`: half a spacing
+///               off the crossing, x_i = (N − 1 − i + ½) ℓ / N) places them itself
 ///     episode   1500 steps of 0.1 s, no warm-up; action in [−3, 3] m/s²; human noise σ = 0.2 m/s²
 ///     observe   o = [v_0 / 30, …, v_{N−1} / 30, x̂_0 / ℓ, …, x̂_{N−1} / ℓ]  (2N = 28 values;
 ///               x̂ = x − ℓ ⌊x / ℓ⌋, the position along the loop, ∂x̂/∂x = 1)
@@ -14,12 +15,13 @@
 ///
 /// The road is a template argument so that the environment works with any closed loop that
 /// keeps the road contract (road/leaders.hpp: `leaders`, `validate`) and has `length()` (m):
-/// `FigureEightEnv<FigureEightRoad>` once `include/traad/road/figure_eight.hpp` is on the
-/// branch (the figure-eight road is built by another issue); a `RingRoad` of the same length
-/// is the same scenario without the crossing. FLOW orders its observation by vehicle id;
+/// `FigureEightEnv<FigureEight>` (road/figure_eight.hpp) is FLOW's figure-eight with its
+/// crossing and virtual leaders; a `RingRoad` of the same length is the same scenario without
+/// the crossing. FLOW orders its observation by vehicle id;
 /// traad orders it by vehicle index (0 = front-most at reset).
 
 #include <cmath>
+#include <concepts>
 #include <cstddef>
 #include <span>
 #include <string>
@@ -75,9 +77,13 @@ struct FigureEightScenario {
 
     Road make_road(EnvRandom&) const { return road; }
 
-    /// N vehicles evenly spaced around the loop, standing.
+    /// N vehicles evenly spaced around the loop, standing. A road with a crossing places them
+    /// itself (`r.evenly_spaced(N, 0)`; `FigureEight` puts them half a spacing off the
+    /// crossing, since x_i = (N − 1 − i) ℓ / N with N even would put two vehicles inside it).
     TrafficState<double> initial_state(const Road& r, EnvRandom&) const {
         const std::size_t n = env.vehicles;
+        if constexpr (requires { { r.evenly_spaced(n, 0.0) } -> std::convertible_to<TrafficState<double>>; })
+            return r.evenly_spaced(n, 0.0);
         TrafficState<double> s(n);
         for (std::size_t i = 0; i < n; ++i)
             s.x[i] = static_cast<double>(n - 1 - i) * r.length() / static_cast<double>(n);
