@@ -12,7 +12,8 @@
 // the horizon (m/s), the fleet's fuel economy over the horizon (total distance / total fuel of the
 // Tacoma power-demand model, miles per gallon), FLOW's mean reward and the mean |u_t − u_{t−1}|.
 // The controlled run's steps are written to out/ring_env_dataset.csv (traad/io/dataset.hpp).
-// `--smoke` runs 300 steps of horizon instead of FLOW's 3000.
+// It then prints the IDM-only baselines of LaneEnv and FigureEightEnv on FLOW's figure-eight.
+// `--smoke` runs 300 steps of horizon instead of FLOW's 3000 (1500 on the figure-eight).
 
 #include <algorithm>
 #include <cmath>
@@ -22,8 +23,11 @@
 #include <limits>
 #include <string_view>
 
+#include <traad/env/figure_eight_env.hpp>
+#include <traad/env/lane_env.hpp>
 #include <traad/env/ring_env.hpp>
 #include <traad/io/dataset.hpp>
+#include <traad/road/figure_eight.hpp>
 
 namespace {
 
@@ -127,5 +131,21 @@ int main(int argc, char** argv) {
     std::printf("wrote out/ring_env_dataset.csv (%zu rows: observation, actions, [x v] of 22 vehicles, reward, "
                 "gradients)\n",
                 writer.rows());
+
+    // The IDM-only baselines of the other two environments: the numbers a learned controller must beat.
+    traad::LaneScenario lane;
+    lane.env.gating = {true, std::numeric_limits<double>::infinity()};
+    if (smoke) lane.env.horizon = 300;
+    traad::LaneEnv<> lane_env{lane};
+    traad::FigureEightScenario<traad::FigureEight> eight{traad::FigureEight{}};
+    eight.env.gating = {true, std::numeric_limits<double>::infinity()};
+    if (smoke) eight.env.horizon = 300;
+    traad::FigureEightEnv<traad::FigureEight> eight_env{eight};
+    const auto zero = [](const traad::StepResult&) { return 0.0; };
+    std::printf("\nIDM-only baselines (the controlled vehicle drives as its IDM expert)\n");
+    std::printf("%-12s %10s %10s %10s %12s %12s\n", "env", "mean v", "std v", "mpg", "mean reward", "mean |du|");
+    print("ring", a);
+    print("lane", run(lane_env, seed, zero, nullptr));
+    print("figure-eight", run(eight_env, seed, zero, nullptr));
     return 0;
 }
