@@ -57,24 +57,7 @@ public:
                  Leaders<S>& leaders) const {
         static_assert(std::is_same_v<promote_t<S, typename Model::Scalar>, S>,
                       "the state scalar must carry the model's scalar (use a dual state with dual parameters)");
-        road.leaders(in, t, leaders);
-        const std::size_t n = in.size();
-        out.resize(n);
-        // Raw pointers so the compiler sees plain arrays and vectorises the double case.
-        const S* x = in.x.data();
-        const S* v = in.v.data();
-        const S* v_lead = leaders.v_lead.data();
-        const S* spacing = leaders.spacing.data();
-        S* x_out = out.x.data();
-        S* v_out = out.v.data();
-        model.with_kernel([&](const auto kernel) TRAAD_FLATTEN {
-            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-            for (std::size_t i = 0; i < n; ++i) {
-                const auto next = vehicle_step(kernel, x[i], v[i], spacing[i], v_lead[i]);
-                x_out[i] = next.x;
-                v_out[i] = next.v;
-            }
-        });
+        detail::advance_each_vehicle(*this, model, road, in, t, out, leaders);
     }
 
     /// One step and its hand-derived step Jacobian (and, if `params` is given, ∂(x', v')/∂θ).

@@ -9,7 +9,12 @@
 /// draws) and takes it as a sixth argument; `detail::call_vehicle_step` passes it exactly when
 /// the integrator accepts it.
 
+#include <cstddef>
+
+#include "traad/core/config.hpp"
 #include "traad/core/random.hpp"
+#include "traad/core/state.hpp"
+#include "traad/road/leaders.hpp"
 
 namespace traad {
 
@@ -30,6 +35,31 @@ auto call_vehicle_step(const Integrator& g, const Kernel& k, const S& x, const S
         return g.vehicle_step(k, x, v, spacing, v_lead, ctx);
     else
         return g.vehicle_step(k, x, v, spacing, v_lead);
+}
+
+/// One step of every vehicle by `g.vehicle_step` from `in` at time t into `out` (which may alias
+/// `in`: the leaders are gathered first): the generic `advance` of every single-stage
+/// integrator, for any scalar S. The loop runs on plain arrays so the double case vectorises.
+template <class Integrator, class Model, class Road, class S>
+void advance_each_vehicle(const Integrator& g, const Model& model, const Road& road, const TrafficState<S>& in,
+                          double t, TrafficState<S>& out, Leaders<S>& leaders) {
+    road.leaders(in, t, leaders);
+    const std::size_t n = in.size();
+    out.resize(n);
+    const S* x = in.x.data();
+    const S* v = in.v.data();
+    const S* v_lead = leaders.v_lead.data();
+    const S* spacing = leaders.spacing.data();
+    S* x_out = out.x.data();
+    S* v_out = out.v.data();
+    model.with_kernel([&](const auto kernel) TRAAD_FLATTEN {
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = 0; i < n; ++i) {
+            const auto next = call_vehicle_step(g, kernel, x[i], v[i], spacing[i], v_lead[i], VehicleContext{t, i});
+            x_out[i] = next.x;
+            v_out[i] = next.v;
+        }
+    });
 }
 
 }  // namespace detail
