@@ -18,6 +18,7 @@
 #include <stdexcept>
 #include <type_traits>
 
+#include <traad/integrators/detail/sundials_compat.hpp>
 #include <traad/integrators/sundials.hpp>
 
 namespace {

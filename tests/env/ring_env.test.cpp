@@ -13,6 +13,7 @@
 #include <vector>
 
 #include <traad/env/ring_env.hpp>
+#include <traad/env/traffic_env.hpp>
 #include <traad/integrators/explicit_euler.hpp>
 #include <traad/models/idm.hpp>
 #include <traad/objectives/rewards.hpp>

@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 
 #include <traad/integrators/explicit_euler.hpp>
+#include <traad/jacobian/colouring.hpp>
 #include <traad/jacobian/policies.hpp>
 #include <traad/models/idm.hpp>
 #include <traad/road/open_lane.hpp>
