@@ -1,0 +1,212 @@
+#pragma once
+/// \file
+/// `Mlp`: the architecture of a fully connected network with tanh hidden layers and a linear
+/// output layer, and the three passes on a batch that RL needs — forward, exact backprop
+/// (reverse mode) and a forward-mode JVP with respect to the parameters. The parameters are not
+/// part of the object: every pass takes a flat vector θ, so an optimiser, a line search or a
+/// conjugate-gradient solver works on plain `Eigen::VectorXd`s.
+///
+/// Layer l = 1 … L maps a_{l−1} (n_{l−1} × B, one column per sample) to
+///
+///     z_l = W_l a_{l−1} + b_l,     a_l = tanh(z_l) (l < L),   a_L = z_L
+///
+/// θ holds, layer after layer, W_l (n_l × n_{l−1}, column-major) and then b_l (n_l).
+/// Backward, for a loss with ∂L/∂a_L = G_L:  G_l ← G_l ⊙ (1 − a_l²) for a hidden layer,
+/// ∂L/∂W_l = G_l a_{l−1}ᵀ, ∂L/∂b_l = G_l 1, G_{l−1} = W_lᵀ G_l.
+/// JVP along θ̇ = (Ẇ_l, ḃ_l):  ȧ_0 = 0,  ż_l = Ẇ_l a_{l−1} + W_l ȧ_{l−1} + ḃ_l,
+/// ȧ_l = (1 − a_l²) ⊙ ż_l for a hidden layer, ȧ_L = ż_L.
+///
+/// Initialisation (`initial_parameters`): orthogonal weights scaled by a gain (Saxe et al.
+/// 2014; CleanRL and SB3 use √2 for hidden layers and 0.01 / 1 for the policy / value head)
+/// and zero biases. An orthogonal matrix is the Q of the QR factorisation of a standard-normal
+/// matrix, its columns' signs fixed by diag(R) so that Q is Haar-distributed.
+///
+/// A `MlpWorkspace` keeps a batch's activations between the passes; its matrices keep their
+/// storage while the batch size does not change, so a training loop that reuses one workspace
+/// per batch size does not allocate.
+
+#include <cmath>
+#include <cstddef>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/QR>
+
+#include "traad/core/errors.hpp"
+#include "traad/env/random.hpp"
+
+namespace traad {
+
+/// Activations of one batch, kept from `forward` for `backward` and `jvp`.
+struct MlpWorkspace {
+    std::vector<Eigen::MatrixXd> activations;  ///< a_0 (a copy of the input) … a_L
+    Eigen::MatrixXd gradient;                  ///< G_l during `backward`
+    Eigen::MatrixXd gradient_next;             ///< G_{l−1} during `backward`
+    std::vector<Eigen::MatrixXd> tangents;     ///< ȧ_1 … ȧ_L during `jvp`
+};
+
+/// Architecture and passes of a tanh MLP (file comment).
+class Mlp {
+public:
+    Mlp() = default;
+
+    /// `sizes` = {inputs, hidden…, outputs}: at least two entries, each >= 1.
+    explicit Mlp(std::vector<std::size_t> sizes) : sizes_(std::move(sizes)) {
+        if (sizes_.size() < 2)
+            detail::throw_invalid("Mlp", "sizes.size()", static_cast<double>(sizes_.size()),
+                                  "at least 2 (inputs and outputs)");
+        for (std::size_t l = 0; l < sizes_.size(); ++l)
+            if (sizes_[l] == 0)
+                detail::throw_invalid("Mlp", "sizes[" + std::to_string(l) + "]", 0.0, "a layer width >= 1");
+        std::size_t offset = 0;
+        for (std::size_t l = 1; l < sizes_.size(); ++l) {
+            weight_offsets_.push_back(offset);
+            offset += sizes_[l] * sizes_[l - 1];
+            bias_offsets_.push_back(offset);
+            offset += sizes_[l];
+        }
+        parameter_count_ = offset;
+    }
+
+    const std::vector<std::size_t>& sizes() const noexcept { return sizes_; }
+    std::size_t input_size() const noexcept { return sizes_.empty() ? 0 : sizes_.front(); }
+    std::size_t output_size() const noexcept { return sizes_.empty() ? 0 : sizes_.back(); }
+    std::size_t layer_count() const noexcept { return sizes_.empty() ? 0 : sizes_.size() - 1; }
+    /// P = Σ_l n_l (n_{l−1} + 1).
+    std::size_t parameter_count() const noexcept { return parameter_count_; }
+
+    /// Orthogonal weights with `hidden_gain` on every layer but the last and `output_gain` on
+    /// the last; zero biases.
+    Eigen::VectorXd initial_parameters(EnvRandom& rng, double hidden_gain = std::numbers::sqrt2,
+                                       double output_gain = 1.0) const {
+        detail::require_finite("Mlp::initial_parameters", "hidden_gain", hidden_gain);
+        detail::require_finite("Mlp::initial_parameters", "output_gain", output_gain);
+        Eigen::VectorXd theta = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(parameter_count_));
+        for (std::size_t l = 0; l < layer_count(); ++l) {
+            const double gain = l + 1 == layer_count() ? output_gain : hidden_gain;
+            weight(theta.data(), l) = gain * orthogonal(sizes_[l + 1], sizes_[l], rng);
+        }
+        return theta;
+    }
+
+    /// a_L for the batch `input` (n_0 × B); the result lives in `ws` until its next pass.
+    const Eigen::MatrixXd& forward(const Eigen::Ref<const Eigen::VectorXd>& theta,
+                                   const Eigen::Ref<const Eigen::MatrixXd>& input, MlpWorkspace& ws) const {
+        check_parameters(theta, "forward");
+        if (input.rows() != static_cast<Eigen::Index>(input_size()))
+            detail::throw_invalid("Mlp::forward", "input.rows()", static_cast<double>(input.rows()),
+                                  "the input size " + std::to_string(input_size()));
+        const std::size_t layers = layer_count();
+        ws.activations.resize(layers + 1);
+        ws.activations[0] = input;
+        for (std::size_t l = 0; l < layers; ++l) {
+            Eigen::MatrixXd& z = ws.activations[l + 1];
+            z.noalias() = weight(theta.data(), l) * ws.activations[l];
+            z.colwise() += bias(theta.data(), l);
+            if (l + 1 < layers) z = z.array().tanh().matrix();
+        }
+        return ws.activations[layers];
+    }
+
+    /// Adds ∂L/∂θ to `gradient` (size P) for the batch of the last `forward` in `ws`, given
+    /// ∂L/∂a_L = `output_gradient` (n_L × B).
+    void backward(const Eigen::Ref<const Eigen::VectorXd>& theta, const Eigen::Ref<const Eigen::MatrixXd>& output_gradient,
+                  MlpWorkspace& ws, Eigen::Ref<Eigen::VectorXd> gradient) const {
+        check_parameters(theta, "backward");
+        require_forward(ws, output_gradient.cols(), "backward");
+        if (output_gradient.rows() != static_cast<Eigen::Index>(output_size()))
+            detail::throw_invalid("Mlp::backward", "output_gradient.rows()",
+                                  static_cast<double>(output_gradient.rows()),
+                                  "the output size " + std::to_string(output_size()));
+        if (gradient.size() != static_cast<Eigen::Index>(parameter_count_))
+            detail::throw_invalid("Mlp::backward", "gradient.size()", static_cast<double>(gradient.size()),
+                                  "the parameter count " + std::to_string(parameter_count_));
+        const std::size_t layers = layer_count();
+        ws.gradient = output_gradient;
+        for (std::size_t l = layers; l-- > 0;) {
+            if (l + 1 < layers) ws.gradient.array() *= 1.0 - ws.activations[l + 1].array().square();
+            weight(gradient.data(), l).noalias() += ws.gradient * ws.activations[l].transpose();
+            bias(gradient.data(), l) += ws.gradient.rowwise().sum();
+            if (l > 0) {
+                ws.gradient_next.noalias() = weight(theta.data(), l).transpose() * ws.gradient;
+                std::swap(ws.gradient, ws.gradient_next);
+            }
+        }
+    }
+
+    /// ȧ_L = (∂a_L/∂θ) θ̇ (n_L × B) for the batch of the last `forward` in `ws`.
+    const Eigen::MatrixXd& jvp(const Eigen::Ref<const Eigen::VectorXd>& theta,
+                               const Eigen::Ref<const Eigen::VectorXd>& theta_dot, MlpWorkspace& ws) const {
+        check_parameters(theta, "jvp");
+        check_parameters(theta_dot, "jvp");
+        const Eigen::Index batch = ws.activations.empty() ? 0 : ws.activations[0].cols();
+        require_forward(ws, batch, "jvp");
+        const std::size_t layers = layer_count();
+        ws.tangents.resize(layers);
+        for (std::size_t l = 0; l < layers; ++l) {
+            Eigen::MatrixXd& t = ws.tangents[l];
+            t.noalias() = weight(theta_dot.data(), l) * ws.activations[l];
+            if (l > 0) t.noalias() += weight(theta.data(), l) * ws.tangents[l - 1];
+            t.colwise() += bias(theta_dot.data(), l);
+            if (l + 1 < layers) t.array() *= 1.0 - ws.activations[l + 1].array().square();
+        }
+        return ws.tangents[layers - 1];
+    }
+
+private:
+    // W_l and b_l inside a flat parameter vector (read-only or writable).
+    Eigen::Map<const Eigen::MatrixXd> weight(const double* theta, std::size_t l) const {
+        return {theta + weight_offsets_[l], static_cast<Eigen::Index>(sizes_[l + 1]), static_cast<Eigen::Index>(sizes_[l])};
+    }
+    Eigen::Map<Eigen::MatrixXd> weight(double* theta, std::size_t l) const {
+        return {theta + weight_offsets_[l], static_cast<Eigen::Index>(sizes_[l + 1]), static_cast<Eigen::Index>(sizes_[l])};
+    }
+    Eigen::Map<const Eigen::VectorXd> bias(const double* theta, std::size_t l) const {
+        return {theta + bias_offsets_[l], static_cast<Eigen::Index>(sizes_[l + 1])};
+    }
+    Eigen::Map<Eigen::VectorXd> bias(double* theta, std::size_t l) const {
+        return {theta + bias_offsets_[l], static_cast<Eigen::Index>(sizes_[l + 1])};
+    }
+
+    void check_parameters(const Eigen::Ref<const Eigen::VectorXd>& theta, const char* who) const {
+        if (parameter_count_ == 0) throw std::logic_error(std::string("traad: Mlp::") + who + ": no architecture");
+        if (theta.size() != static_cast<Eigen::Index>(parameter_count_))
+            detail::throw_invalid(std::string("Mlp::") + who, "theta.size()", static_cast<double>(theta.size()),
+                                  "the parameter count " + std::to_string(parameter_count_));
+    }
+
+    void require_forward(const MlpWorkspace& ws, Eigen::Index batch, const char* who) const {
+        if (ws.activations.size() != layer_count() + 1 || ws.activations[0].cols() != batch || batch == 0)
+            throw std::logic_error(std::string("traad: Mlp::") + who +
+                                   ": the workspace holds no forward pass of this batch (call forward first)");
+    }
+
+    // A rows × cols matrix with orthonormal columns (rows >= cols) or rows (rows < cols).
+    static Eigen::MatrixXd orthogonal(std::size_t rows, std::size_t cols, EnvRandom& rng) {
+        const bool tall = rows >= cols;
+        const auto m = static_cast<Eigen::Index>(tall ? rows : cols);
+        const auto n = static_cast<Eigen::Index>(tall ? cols : rows);
+        Eigen::MatrixXd gaussian(m, n);
+        for (Eigen::Index j = 0; j < n; ++j)
+            for (Eigen::Index i = 0; i < m; ++i) gaussian(i, j) = rng.normal();
+        const Eigen::HouseholderQR<Eigen::MatrixXd> qr(gaussian);
+        Eigen::MatrixXd q = qr.householderQ() * Eigen::MatrixXd::Identity(m, n);
+        const Eigen::MatrixXd& r = qr.matrixQR();
+        for (Eigen::Index j = 0; j < n; ++j)
+            if (r(j, j) < 0.0) q.col(j) = -q.col(j);
+        if (tall) return q;
+        return q.transpose();
+    }
+
+    std::vector<std::size_t> sizes_;
+    std::vector<std::size_t> weight_offsets_;
+    std::vector<std::size_t> bias_offsets_;
+    std::size_t parameter_count_ = 0;
+};
+
+}  // namespace traad

@@ -1,0 +1,155 @@
+#pragma once
+/// \file
+/// Running statistics for observation normalisation and reward scaling, as SB3's VecNormalize
+/// does them.
+///
+/// `RunningMeanStd` merges a batch of n samples with mean μ_b and variance σ_b² (population)
+/// into (μ, σ², count) by Chan et al.'s parallel rule:
+///
+///     δ = μ_b − μ,   N = count + n,   μ ← μ + δ n/N,
+///     σ² ← (σ² count + σ_b² n + δ² count n/N) / N,   count ← N
+///
+/// starting from count = 10⁻⁴ (SB3), so the first batch dominates at once.
+///
+/// `ObservationNormalizer`: õ = clip((o − μ)/√(σ² + 10⁻⁸), ±c), c = 10. It is affine inside the
+/// clip, so a tangent ∂o/∂a becomes (∂o/∂a)/√(σ² + 10⁻⁸) (`scale_tangent`).
+///
+/// `RewardScaler`: keeps the discounted return R ← γ R + r of the running episode (reset at an
+/// episode's end) and divides rewards by √(Var[R] + 10⁻⁸) — no mean is subtracted. Since the
+/// scaled reward is r/σ_R, its action gradient is scaled by the same factor (REFERENCES.md:
+/// "if rewards are scaled, scale ∂r/∂a by the same factor").
+
+#include <cmath>
+#include <cstddef>
+
+#include <Eigen/Core>
+
+#include "traad/core/errors.hpp"
+
+namespace traad {
+
+/// Mean and population variance of a stream of vectors (file comment).
+class RunningMeanStd {
+public:
+    explicit RunningMeanStd(std::size_t size = 1)
+        : mean_(Eigen::VectorXd::Zero(static_cast<Eigen::Index>(size))),
+          variance_(Eigen::VectorXd::Ones(static_cast<Eigen::Index>(size))) {}
+
+    /// Merges the columns of `batch` (size × n, n >= 1).
+    void update(const Eigen::Ref<const Eigen::MatrixXd>& batch) {
+        if (batch.rows() != mean_.size() || batch.cols() == 0)
+            detail::throw_invalid("RunningMeanStd::update", "batch.rows()", static_cast<double>(batch.rows()),
+                                  std::to_string(mean_.size()) + " rows and at least one column");
+        const double n = static_cast<double>(batch.cols());
+        const Eigen::VectorXd batch_mean = batch.rowwise().mean();
+        const Eigen::VectorXd batch_var = (batch.colwise() - batch_mean).array().square().rowwise().mean();
+        const Eigen::VectorXd delta = batch_mean - mean_;
+        const double total = count_ + n;
+        mean_ += delta * (n / total);
+        variance_ = (variance_ * count_ + batch_var * n + delta.cwiseAbs2() * (count_ * n / total)) / total;
+        count_ = total;
+    }
+
+    /// Restores a saved state; throws unless the sizes match, variances are >= 0 and count > 0.
+    void set(const Eigen::Ref<const Eigen::VectorXd>& mean, const Eigen::Ref<const Eigen::VectorXd>& variance,
+             double count) {
+        if (mean.size() != variance.size() || mean.size() == 0)
+            detail::throw_invalid("RunningMeanStd::set", "variance.size()", static_cast<double>(variance.size()),
+                                  "mean.size() = " + std::to_string(mean.size()) + " (>= 1)");
+        for (Eigen::Index k = 0; k < mean.size(); ++k) {
+            detail::require_finite("RunningMeanStd::set", "mean[" + std::to_string(k) + "]", mean(k));
+            detail::require_non_negative("RunningMeanStd::set", "variance[" + std::to_string(k) + "]", variance(k));
+        }
+        detail::require_positive("RunningMeanStd::set", "count", count);
+        mean_ = mean;
+        variance_ = variance;
+        count_ = count;
+    }
+
+    const Eigen::VectorXd& mean() const noexcept { return mean_; }
+    const Eigen::VectorXd& variance() const noexcept { return variance_; }
+    double count() const noexcept { return count_; }
+
+private:
+    Eigen::VectorXd mean_;
+    Eigen::VectorXd variance_;
+    double count_ = 1e-4;
+};
+
+/// õ = clip((o − μ)/√(σ² + 10⁻⁸), ±clip) with running μ, σ² (file comment).
+class ObservationNormalizer {
+public:
+    static constexpr double variance_epsilon = 1e-8;
+
+    explicit ObservationNormalizer(std::size_t size = 1, double clip = 10.0) : stats_(size), clip_(clip) {
+        detail::require_positive("ObservationNormalizer", "clip", clip);
+        refresh();
+    }
+
+    /// Adds the columns of `batch` to the statistics.
+    void update(const Eigen::Ref<const Eigen::MatrixXd>& batch) {
+        stats_.update(batch);
+        refresh();
+    }
+
+    /// Writes õ for the columns of `in` into `out` (same shape; may alias `in`).
+    void normalize(const Eigen::Ref<const Eigen::MatrixXd>& in, Eigen::Ref<Eigen::MatrixXd> out) const {
+        out = ((in.colwise() - stats_.mean()).array().colwise() * inverse_std_.array()).cwiseMax(-clip_).cwiseMin(clip_).matrix();
+    }
+
+    /// A tangent of o mapped to õ's (inside the clip): t / √(σ² + 10⁻⁸).
+    void scale_tangent(const Eigen::Ref<const Eigen::MatrixXd>& in, Eigen::Ref<Eigen::MatrixXd> out) const {
+        out = (in.array().colwise() * inverse_std_.array()).matrix();
+    }
+
+    const RunningMeanStd& statistics() const noexcept { return stats_; }
+    /// Restores saved statistics (RunningMeanStd::set).
+    void set_statistics(const Eigen::Ref<const Eigen::VectorXd>& mean, const Eigen::Ref<const Eigen::VectorXd>& variance,
+                        double count) {
+        if (mean.size() != stats_.mean().size())
+            detail::throw_invalid("ObservationNormalizer::set_statistics", "mean.size()", static_cast<double>(mean.size()),
+                                  "the observation size " + std::to_string(stats_.mean().size()));
+        stats_.set(mean, variance, count);
+        refresh();
+    }
+    double clip() const noexcept { return clip_; }
+
+private:
+    void refresh() { inverse_std_ = (stats_.variance().array() + variance_epsilon).rsqrt().matrix(); }
+
+    RunningMeanStd stats_;
+    double clip_;
+    Eigen::VectorXd inverse_std_;
+};
+
+/// Divides rewards by the running std of the discounted return (file comment).
+class RewardScaler {
+public:
+    static constexpr double variance_epsilon = 1e-8;
+
+    /// γ in [0, 1].
+    explicit RewardScaler(double gamma = 0.99) : gamma_(gamma) {
+        if (!(gamma >= 0.0 && gamma <= 1.0)) detail::throw_invalid("RewardScaler", "gamma", gamma, "a value in [0, 1]");
+    }
+
+    /// Feeds reward r of the running episode, then returns the factor 1/σ_R to scale r and ∂r/∂a
+    /// by; `episode_end` resets the discounted return after this reward.
+    double observe(double reward, bool episode_end) {
+        discounted_ = gamma_ * discounted_ + reward;
+        one_(0, 0) = discounted_;
+        stats_.update(one_);
+        if (episode_end) discounted_ = 0.0;
+        return factor();
+    }
+
+    /// 1/√(Var[R] + 10⁻⁸).
+    double factor() const { return 1.0 / std::sqrt(stats_.variance()(0) + variance_epsilon); }
+
+private:
+    double gamma_;
+    double discounted_ = 0.0;
+    RunningMeanStd stats_{1};
+    Eigen::Matrix<double, 1, 1> one_;
+};
+
+}  // namespace traad

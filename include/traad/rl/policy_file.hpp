@@ -1,0 +1,250 @@
+#pragma once
+/// \file
+/// `SavedPolicy`: a trained Gaussian policy with its observation normalisation, in one small
+/// text file, so that a later program (phase 2's teacher, an evaluation) can act with it.
+///
+/// The format, one keyword per line, numbers in full precision (`%.17g`, read back exactly):
+///
+///     traad-policy 1
+///     sizes <L+1> <n_0> … <n_L>           the mean network's widths (n_0 observations, n_L actions)
+///     parameters <P> <θ_1> … <θ_P>        P = Σ n_l (n_{l−1} + 1) + n_L: weights, biases, then log σ
+///     normalize <0|1> <clip> <count>      observation normalisation (clip ±c, statistics' count)
+///     mean <μ_1> … <μ_{n_0}>              the normaliser's running mean (0 when off)
+///     variance <σ²_1> … <σ²_{n_0}>        its running variance (1 when off)
+///     end
+///
+/// `load_policy` checks every line and throws `PolicyFileError` naming the line and what was
+/// expected: a wrong magic or version, sizes that do not match, a parameter count other than
+/// the architecture's, non-finite numbers, a missing `end` or trailing data.
+
+#include <cmath>
+#include <cstddef>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <istream>
+#include <ostream>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "traad/rl/gaussian_policy.hpp"
+#include "traad/rl/mlp.hpp"
+#include "traad/rl/normalization.hpp"
+
+namespace traad {
+
+/// A policy file could not be read (file comment); `line()` is 1-based, 0 for the file itself.
+class PolicyFileError : public std::runtime_error {
+public:
+    PolicyFileError(const std::string& message, std::size_t line) : std::runtime_error(message), line_(line) {}
+    std::size_t line() const noexcept { return line_; }
+
+private:
+    std::size_t line_;
+};
+
+/// A trained policy: architecture, θ, and the observation normaliser it was trained with.
+struct SavedPolicy {
+    GaussianPolicy policy;
+    Eigen::VectorXd parameters;
+    bool normalize_observations = false;
+    ObservationNormalizer normalizer{1};
+
+    /// The deterministic action μ(õ) for a raw observation `observation` (O values) into
+    /// `action` (A values); `ws` and `scratch` are the caller's, reused between calls.
+    void act(const Eigen::Ref<const Eigen::VectorXd>& observation, MlpWorkspace& ws, Eigen::MatrixXd& scratch,
+             Eigen::Ref<Eigen::VectorXd> action) const {
+        if (observation.size() != static_cast<Eigen::Index>(policy.observation_size()))
+            detail::throw_invalid("SavedPolicy::act", "observation.size()", static_cast<double>(observation.size()),
+                                  "the policy's observation size " + std::to_string(policy.observation_size()));
+        scratch.resize(observation.size(), 1);
+        if (normalize_observations)
+            normalizer.normalize(observation, scratch);
+        else
+            scratch.col(0) = observation;
+        action = policy.mean(parameters, scratch, ws).col(0);
+    }
+};
+
+/// Bundles a learner's current policy (Ppo or Trpo) as a `SavedPolicy`.
+template <class Learner>
+SavedPolicy snapshot(const Learner& learner) {
+    return SavedPolicy{learner.policy(), learner.policy_parameters(), learner.settings().common.normalize_observations,
+                       learner.normalizer()};
+}
+
+namespace detail {
+
+inline void write_numbers(std::ostream& out, const Eigen::Ref<const Eigen::VectorXd>& v) {
+    char buffer[32];
+    for (Eigen::Index k = 0; k < v.size(); ++k) {
+        std::snprintf(buffer, sizeof buffer, " %.17g", v(k));
+        out << buffer;
+    }
+}
+
+// Reads one line "keyword v1 v2 …" and checks the keyword.
+class PolicyLineReader {
+public:
+    explicit PolicyLineReader(std::istream& in) : in_(in) {}
+
+    std::istringstream next(const std::string& keyword) {
+        std::string text;
+        ++line_;
+        if (!std::getline(in_, text)) fail("missing; expected a line starting with '" + keyword + "'");
+        std::istringstream fields(text);
+        std::string word;
+        fields >> word;
+        if (word != keyword) fail("expected '" + keyword + "', found '" + word + "'");
+        return fields;
+    }
+
+    double number(std::istringstream& fields, const std::string& what) {
+        std::string word;
+        if (!(fields >> word)) fail("missing " + what);
+        std::size_t used = 0;
+        double value = 0.0;
+        try {
+            value = std::stod(word, &used);
+        } catch (const std::exception&) {
+            fail(what + " '" + word + "' is not a number");
+        }
+        if (used != word.size() || !std::isfinite(value)) fail(what + " '" + word + "' is not a finite number");
+        return value;
+    }
+
+    std::size_t count(std::istringstream& fields, const std::string& what) {
+        const double v = number(fields, what);
+        if (!(v >= 0.0 && v == std::floor(v) && v < 1e9)) fail(what + " must be a whole number >= 0");
+        return static_cast<std::size_t>(v);
+    }
+
+    void finish(std::istringstream& fields) {
+        std::string extra;
+        if (fields >> extra) fail("unexpected extra field '" + extra + "'");
+    }
+
+    void expect_end() {
+        std::istringstream fields = next("end");
+        finish(fields);
+        std::string rest;
+        while (std::getline(in_, rest))
+            if (rest.find_first_not_of(" \t\r") != std::string::npos) {
+                ++line_;
+                fail("unexpected data after 'end'");
+            }
+    }
+
+    [[noreturn]] void fail(const std::string& problem) const {
+        throw PolicyFileError("traad: policy file line " + std::to_string(line_) + ": " + problem, line_);
+    }
+
+private:
+    std::istream& in_;
+    std::size_t line_ = 0;
+};
+
+}  // namespace detail
+
+/// Writes `p` in the format of the file comment.
+inline void save_policy(std::ostream& out, const SavedPolicy& p) {
+    const Mlp& net = p.policy.mean_network();
+    if (p.parameters.size() != static_cast<Eigen::Index>(p.policy.parameter_count()))
+        detail::throw_invalid("save_policy", "parameters.size()", static_cast<double>(p.parameters.size()),
+                              "the policy's parameter count " + std::to_string(p.policy.parameter_count()));
+    out << "traad-policy 1\nsizes " << net.sizes().size();
+    for (std::size_t n : net.sizes()) out << ' ' << n;
+    out << "\nparameters " << p.parameters.size();
+    detail::write_numbers(out, p.parameters);
+    const RunningMeanStd& stats = p.normalizer.statistics();
+    out << "\nnormalize " << (p.normalize_observations ? 1 : 0);
+    detail::write_numbers(out, Eigen::Vector2d(p.normalizer.clip(), stats.count()));
+    out << "\nmean";
+    detail::write_numbers(out, stats.mean());
+    out << "\nvariance";
+    detail::write_numbers(out, stats.variance());
+    out << "\nend\n";
+    if (!out) throw std::runtime_error("traad: save_policy: the output stream failed");
+}
+
+/// Writes `p` to `path` (replacing it).
+inline void save_policy(const std::filesystem::path& path, const SavedPolicy& p) {
+    std::ofstream out(path);
+    if (!out) throw std::runtime_error("traad: save_policy: cannot open " + path.string() + " for writing");
+    save_policy(out, p);
+}
+
+/// Reads a policy written by `save_policy`; throws PolicyFileError naming the line.
+inline SavedPolicy load_policy(std::istream& in) {
+    detail::PolicyLineReader reader(in);
+    {
+        auto fields = reader.next("traad-policy");
+        if (reader.count(fields, "the version") != 1) reader.fail("unsupported version (this reader knows 1)");
+        reader.finish(fields);
+    }
+    std::vector<std::size_t> sizes;
+    {
+        auto fields = reader.next("sizes");
+        const std::size_t layers = reader.count(fields, "the number of widths");
+        if (layers < 2 || layers > 64) reader.fail("the number of widths must be in [2, 64]");
+        for (std::size_t l = 0; l < layers; ++l) {
+            const std::size_t n = reader.count(fields, "width " + std::to_string(l));
+            if (n == 0 || n > 100000) reader.fail("width " + std::to_string(l) + " must be in [1, 100000]");
+            sizes.push_back(n);
+        }
+        reader.finish(fields);
+    }
+    SavedPolicy p{GaussianPolicy(Mlp(sizes)), {}, false, ObservationNormalizer(sizes.front())};
+    {
+        auto fields = reader.next("parameters");
+        const std::size_t count = reader.count(fields, "the parameter count");
+        if (count != p.policy.parameter_count())
+            reader.fail("the parameter count " + std::to_string(count) + " does not match the architecture's " +
+                        std::to_string(p.policy.parameter_count()));
+        p.parameters.resize(static_cast<Eigen::Index>(count));
+        for (std::size_t k = 0; k < count; ++k)
+            p.parameters(static_cast<Eigen::Index>(k)) = reader.number(fields, "parameter " + std::to_string(k));
+        reader.finish(fields);
+    }
+    double clip = 10.0;
+    double count = 1e-4;
+    {
+        auto fields = reader.next("normalize");
+        const std::size_t flag = reader.count(fields, "the normalisation flag");
+        if (flag > 1) reader.fail("the normalisation flag must be 0 or 1");
+        p.normalize_observations = flag == 1;
+        clip = reader.number(fields, "the clip");
+        count = reader.number(fields, "the count");
+        if (!(clip > 0.0) || !(count > 0.0)) reader.fail("the clip and the count must be > 0");
+        reader.finish(fields);
+    }
+    const auto read_vector = [&](const char* keyword, bool non_negative) {
+        auto fields = reader.next(keyword);
+        Eigen::VectorXd v(static_cast<Eigen::Index>(sizes.front()));
+        for (Eigen::Index k = 0; k < v.size(); ++k) {
+            v(k) = reader.number(fields, std::string(keyword) + " " + std::to_string(k));
+            if (non_negative && v(k) < 0.0) reader.fail(std::string(keyword) + " " + std::to_string(k) + " is negative");
+        }
+        reader.finish(fields);
+        return v;
+    };
+    const Eigen::VectorXd mean = read_vector("mean", false);
+    const Eigen::VectorXd variance = read_vector("variance", true);
+    p.normalizer = ObservationNormalizer(sizes.front(), clip);
+    p.normalizer.set_statistics(mean, variance, count);
+    reader.expect_end();
+    return p;
+}
+
+/// Reads the policy file at `path`; throws PolicyFileError (line 0) if it cannot be opened.
+inline SavedPolicy load_policy(const std::filesystem::path& path) {
+    std::ifstream in(path);
+    if (!in) throw PolicyFileError("traad: policy file " + path.string() + ": cannot open the file", 0);
+    return load_policy(in);
+}
+
+}  // namespace traad

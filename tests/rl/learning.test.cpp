@@ -1,0 +1,114 @@
+// PPO, TRPO, DiffPPO and DiffTRPO (rl/ppo.hpp, rl/trpo.hpp) each learn the target-speed task
+// of support/rl_tasks.hpp within a bounded number of steps; runs are reproducible per seed.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <vector>
+
+#include "support/rl_tasks.hpp"
+#include "traad/rl/ppo.hpp"
+#include "traad/rl/trpo.hpp"
+
+namespace {
+
+// Mean of the last `k` finite returns of the curve.
+double final_return(const std::vector<traad::IterationStats>& curve, std::size_t k) {
+    double sum = 0.0;
+    std::size_t n = 0;
+    for (auto it = curve.rbegin(); it != curve.rend() && n < k; ++it)
+        if (std::isfinite(it->mean_return)) {
+            sum += it->mean_return;
+            ++n;
+        }
+    return n > 0 ? sum / static_cast<double>(n) : std::nan("");
+}
+
+traad::OnPolicySettings common(bool diff, double delta) {
+    traad::OnPolicySettings s;
+    s.total_steps = 30'000;
+    s.steps_per_update = 1000;
+    s.hidden = {32, 32};
+    s.seed = 3;
+    s.enhancement.enabled = diff;
+    s.enhancement.delta = delta;
+    return s;
+}
+
+}  // namespace
+
+TEST_CASE("PPO and DiffPPO learn to hold a target speed") {
+    for (const bool diff : {false, true}) {
+        CAPTURE(diff);
+        auto env = traad::test::make_target_speed_env();
+        traad::PpoSettings s;
+        s.common = common(diff, 0.1);
+        traad::Ppo ppo(env, s);
+        const auto curve = traad::train(ppo);
+        REQUIRE(curve.size() == 30);
+        const double first = curve.front().mean_return;
+        const double last = final_return(curve, 3);
+        MESSAGE("PPO diff=" << diff << ": return " << first << " -> " << last);
+        CHECK(first < 50.0);
+        CHECK(last > 65.0);  // the do-nothing policy earns about 33, the best about 88
+        if (diff) CHECK(curve.back().perturbed_samples > 0);
+        else CHECK(curve.back().perturbed_samples == 0);
+    }
+}
+
+TEST_CASE("TRPO and DiffTRPO learn to hold a target speed") {
+    for (const bool diff : {false, true}) {
+        CAPTURE(diff);
+        auto env = traad::test::make_target_speed_env();
+        traad::TrpoSettings s;
+        s.common = common(diff, 0.2);
+        traad::Trpo trpo(env, s);
+        const auto curve = traad::train(trpo);
+        const double first = curve.front().mean_return;
+        const double last = final_return(curve, 3);
+        MESSAGE("TRPO diff=" << diff << ": return " << first << " -> " << last);
+        CHECK(first < 50.0);
+        CHECK(last > 65.0);  // the do-nothing policy earns about 33, the best about 88
+        for (const auto& it : curve) CHECK(it.approx_kl <= s.max_kl);
+    }
+}
+
+TEST_CASE("a run is a function of its seed") {
+    const auto run = [](std::uint64_t seed) {
+        auto env = traad::test::make_target_speed_env();
+        traad::PpoSettings s;
+        s.common = common(true, 0.1);
+        s.common.total_steps = 3000;
+        s.common.seed = seed;
+        s.common.normalize_observations = true;
+        s.common.scale_rewards = true;
+        traad::Ppo ppo(env, s);
+        traad::train(ppo);
+        return ppo.policy_parameters();
+    };
+    const auto a = run(5);
+    CHECK(run(5) == a);  // bit for bit
+    CHECK(run(6) != a);
+}
+
+TEST_CASE("learners reject bad settings before touching the environment") {
+    auto env = traad::test::make_target_speed_env();
+    traad::PpoSettings p;
+    p.common.steps_per_update = 0;
+    CHECK_THROWS_WITH_AS(traad::Ppo(env, p), doctest::Contains("steps_per_update"), traad::InvalidArgument);
+    p = {};
+    p.clip = -0.1;
+    CHECK_THROWS_WITH_AS(traad::Ppo(env, p), doctest::Contains("clip"), traad::InvalidArgument);
+    p = {};
+    p.common.enhancement.enabled = true;
+    p.common.enhancement.delta = 0.0;
+    CHECK_THROWS_WITH_AS(traad::Ppo(env, p), doctest::Contains("enhancement.delta"), traad::InvalidArgument);
+    traad::TrpoSettings t;
+    t.backtrack = 1.0;
+    CHECK_THROWS_WITH_AS(traad::Trpo(env, t), doctest::Contains("backtrack"), traad::InvalidArgument);
+    t = {};
+    t.common.total_steps = 10;
+    CHECK_THROWS_WITH_AS(traad::Trpo(env, t), doctest::Contains("total_steps"), traad::InvalidArgument);
+    CHECK_FALSE(env.running());
+}
