@@ -23,6 +23,7 @@
 #include <limits>
 #include <string_view>
 
+#include <traad/env/episode_metrics.hpp>
 #include <traad/env/figure_eight_env.hpp>
 #include <traad/env/lane_env.hpp>
 #include <traad/env/ring_env.hpp>
@@ -45,47 +46,9 @@ double follower_stopper(double gap, double v, double v_lead, double desired) {
     return desired;
 }
 
-struct Summary {
-    double mean_speed = 0.0, speed_std = 0.0, mpg = 0.0, mean_reward = 0.0, mean_jerk = 0.0;
-    bool collision = false;
-};
-
-// Runs one episode of `env` from `seed` with `policy(result) -> action`, optionally writing rows.
-template <class Env, class Policy>
-Summary run(Env& env, std::uint64_t seed, Policy&& policy, traad::DatasetWriter* writer) {
-    const traad::StepResult* r = &env.reset(seed);
-    const double dt = env.settings().dt;
-    double sum_v = 0.0, sum_v2 = 0.0, distance = 0.0, fuel = 0.0, reward = 0.0, jerk = 0.0;
-    double samples = 0.0, steps = 0.0, previous = r->info.applied_action;
-    Summary s;
-    while (env.running()) {
-        r = &env.step(policy(*r));
-        if (writer) writer->write(0, env.steps(), *r);
-        for (std::size_t i = 0; i < r->info.state.size(); ++i) {
-            const double v = r->info.state.v[i];
-            sum_v += v;
-            sum_v2 += v * v;
-            distance += v * dt;
-            fuel += r->info.fuel[i] * dt;
-            samples += 1.0;
-        }
-        reward += r->reward;
-        jerk += std::abs(r->info.applied_action - previous);
-        previous = r->info.applied_action;
-        steps += 1.0;
-        s.collision |= r->info.collision;
-    }
-    s.mean_speed = sum_v / samples;
-    s.speed_std = std::sqrt(std::max(0.0, sum_v2 / samples - s.mean_speed * s.mean_speed));
-    s.mpg = distance / fuel / traad::metres_per_mile;
-    s.mean_reward = reward / steps;
-    s.mean_jerk = jerk / steps;
-    return s;
-}
-
-void print(const char* name, const Summary& s) {
+void print(const char* name, const traad::EpisodeMetrics& s) {
     std::printf("%-12s %10.3f %10.3f %10.2f %12.4f %12.4f%s\n", name, s.mean_speed, s.speed_std, s.mpg,
-                s.mean_reward, s.mean_jerk, s.collision ? "  collision" : "");
+                s.episode_return / static_cast<double>(s.steps), s.mean_jerk, s.collision ? "  collision" : "");
 }
 
 }  // namespace
@@ -101,7 +64,7 @@ int main(int argc, char** argv) {
     traad::RingScenario idm_only = scenario;
     idm_only.env.gating = {true, std::numeric_limits<double>::infinity()};  // the expert always drives
     traad::RingEnv<> baseline{idm_only};
-    const Summary a = run(baseline, seed, [](const traad::StepResult&) { return 0.0; }, nullptr);
+    const auto a = traad::run_episode(baseline, seed, [](const traad::StepResult&) { return 0.0; });
     const double length = baseline.road().length();
 
     std::filesystem::create_directories("out");
@@ -109,7 +72,7 @@ int main(int argc, char** argv) {
     traad::RingEnv<> controlled{scenario};
     traad::DatasetWriter writer{csv, scenario.env.vehicles, controlled.observation_size()};
     const double dt = scenario.env.dt;
-    const Summary b = run(
+    const auto b = traad::run_episode(
         controlled, seed,
         [&](const traad::StepResult& r) {
             // FLOW's observation: v/15, (v_L − v)/15, spacing/270.
@@ -118,7 +81,7 @@ int main(int argc, char** argv) {
             const double gap = r.observation[2] * scenario.length_max - scenario.env.idm.length;
             return (follower_stopper(gap, v, v_lead, desired_speed) - v) / dt;  // clipped by the env
         },
-        &writer);
+        [&](const traad::StepResult& r) { writer.write(0, controlled.steps(), r); });
 
     std::printf("ring of %.0f m (seed %llu), 21 IDM humans (noise 0.2 m/s^2) + 1 controlled vehicle,\n", length,
                 static_cast<unsigned long long>(seed));
@@ -145,7 +108,7 @@ int main(int argc, char** argv) {
     std::printf("\nIDM-only baselines (the controlled vehicle drives as its IDM expert)\n");
     std::printf("%-12s %10s %10s %10s %12s %12s\n", "env", "mean v", "std v", "mpg", "mean reward", "mean |du|");
     print("ring", a);
-    print("lane", run(lane_env, seed, zero, nullptr));
-    print("figure-eight", run(eight_env, seed, zero, nullptr));
+    print("lane", traad::run_episode(lane_env, seed, zero));
+    print("figure-eight", traad::run_episode(eight_env, seed, zero));
     return 0;
 }

@@ -1,0 +1,172 @@
+// Phase 1 of the paper on FLOW's figure-eight: learn the controlled vehicle's acceleration with
+// PPO or TRPO, plain or gradient-enhanced (DiffPPO / DiffTRPO, δ > 0), from one seed, then drive
+// evaluation episodes with the learned mean action and compare the traffic with the IDM-only
+// baseline (the controlled vehicle driving as its IDM expert).
+//
+//   figure_eight_rl --algo ppo|trpo --delta δ --seed s --steps n --out DIR [--env figure_eight|ring]
+//
+// writes DIR/<env>_<algo>_d<δ>_s<seed>.curve.csv (the learning curve, rl/progress.hpp),
+// .policy.txt (the trained policy, rl/policy_file.hpp) and .eval.csv (one row of evaluation
+// metrics, env/episode_metrics.hpp, averaged over 3 evaluation episodes whose seeds no training
+// episode used). `--env ring` runs the same on FLOW's "stabilizing the ring".
+// examples/figure_eight_rl.py runs the whole sweep of docs/reproduction.md and plots it.
+// `--smoke` trains for 4096 steps with short episodes (the CTest smoke test).
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <string>
+#include <string_view>
+
+#include <traad/env/episode_metrics.hpp>
+#include <traad/env/figure_eight_env.hpp>
+#include <traad/env/ring_env.hpp>
+#include <traad/rl/policy_controller.hpp>
+#include <traad/rl/policy_file.hpp>
+#include <traad/rl/ppo.hpp>
+#include <traad/rl/progress.hpp>
+#include <traad/rl/trpo.hpp>
+#include <traad/road/figure_eight.hpp>
+
+namespace {
+
+struct Options {
+    std::string env = "figure_eight";
+    std::string algo = "ppo";
+    double delta = 0.0;  // 0: plain PPO / TRPO
+    std::uint64_t seed = 1;
+    std::size_t steps = 200'000;
+    std::filesystem::path out = "out/rl";
+    bool smoke = false;
+    bool quiet = false;
+};
+
+[[noreturn]] void usage(const std::string& problem) {
+    std::cerr << "figure_eight_rl: " << problem << "\n"
+              << "usage: figure_eight_rl [--env figure_eight|ring] [--algo ppo|trpo] [--delta D] [--seed S]\n"
+              << "                       [--steps N] [--out DIR] [--quiet] [--smoke]\n";
+    std::exit(2);
+}
+
+Options parse(int argc, char** argv) {
+    Options o;
+    for (int k = 1; k < argc; ++k) {
+        const std::string_view arg = argv[k];
+        const auto value = [&]() -> std::string {
+            if (k + 1 >= argc) usage(std::string(arg) + " needs a value");
+            return argv[++k];
+        };
+        try {
+            if (arg == "--env") o.env = value();
+            else if (arg == "--algo") o.algo = value();
+            else if (arg == "--delta") o.delta = std::stod(value());
+            else if (arg == "--seed") o.seed = std::stoull(value());
+            else if (arg == "--steps") o.steps = std::stoull(value());
+            else if (arg == "--out") o.out = value();
+            else if (arg == "--quiet") o.quiet = true;
+            else if (arg == "--smoke") o.smoke = true;
+            else usage("unknown argument " + std::string(arg));
+        } catch (const std::logic_error&) {
+            usage("bad number after " + std::string(arg));
+        }
+    }
+    if (o.env != "figure_eight" && o.env != "ring") usage("--env must be figure_eight or ring");
+    if (o.algo != "ppo" && o.algo != "trpo") usage("--algo must be ppo or trpo");
+    if (!(o.delta >= 0.0)) usage("--delta must be >= 0");
+    if (o.smoke) o.steps = 4096;
+    return o;
+}
+
+// The environment of `--env`, with `horizon` steps per episode (0: FLOW's) and, when
+// `idm_only`, the IDM expert always driving the controlled vehicle.
+template <class Scenario>
+Scenario configure(Scenario sc, std::size_t horizon, bool idm_only) {
+    if (horizon > 0) sc.env.horizon = horizon;
+    if (idm_only) sc.env.gating = {true, std::numeric_limits<double>::infinity()};
+    return sc;
+}
+
+template <class Env, class Learner>
+int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& baseline_env) {
+    const std::string stem = o.env + "_" + o.algo + "_d" + std::to_string(o.delta).substr(0, 4) + "_s" +
+                             std::to_string(o.seed);
+    const std::string label = o.algo + (o.delta > 0.0 ? " diff d=" + std::to_string(o.delta).substr(0, 4) : "") +
+                              " seed " + std::to_string(o.seed);
+    traad::ProgressReporter progress(std::cout, label, o.steps, traad::ProgressReporter::stdout_is_terminal());
+    const auto curve = traad::train(learner, [&](const traad::IterationStats& s) {
+        if (!o.quiet) progress(s);
+    });
+    std::filesystem::create_directories(o.out);
+    traad::write_curve_csv(o.out / (stem + ".curve.csv"), curve);
+    const traad::SavedPolicy saved = traad::snapshot(learner);
+    traad::save_policy(o.out / (stem + ".policy.txt"), saved);
+
+    // Evaluation seeds lie far from the training episodes' (derive_seed(seed, k) for small k).
+    traad::PolicyController controller(saved);
+    traad::EpisodeMetrics learned{}, idm{};
+    constexpr int episodes = 3;
+    for (int k = 0; k < episodes; ++k) {
+        const std::uint64_t seed = traad::EnvRandom::derive_seed(o.seed + 1'000'000, static_cast<std::uint64_t>(k));
+        const auto a = traad::run_episode(eval_env, seed, controller);
+        const auto b = traad::run_episode(baseline_env, seed, [](const traad::StepResult&) { return 0.0; });
+        for (auto [sum, m] : {std::pair{&learned, &a}, std::pair{&idm, &b}}) {
+            sum->mean_speed += m->mean_speed / episodes;
+            sum->speed_std += m->speed_std / episodes;
+            sum->mpg += m->mpg / episodes;
+            sum->gallons_per_km += m->gallons_per_km / episodes;
+            sum->mean_jerk += m->mean_jerk / episodes;
+            sum->episode_return += m->episode_return / episodes;
+            sum->collision = sum->collision || m->collision;
+        }
+    }
+    std::ofstream eval(o.out / (stem + ".eval.csv"));
+    eval << "env,algo,delta,seed,steps,mean_speed,speed_std,mpg,gallons_per_km,jerk,return,collision,"
+            "idm_mean_speed,idm_speed_std,idm_mpg,idm_gallons_per_km,idm_return\n";
+    char row[512];
+    std::snprintf(row, sizeof row, "%s,%s,%g,%llu,%zu,%.6f,%.6f,%.6f,%.8f,%.6f,%.6f,%d,%.6f,%.6f,%.6f,%.8f,%.6f\n",
+                  o.env.c_str(), o.algo.c_str(), o.delta, static_cast<unsigned long long>(o.seed), learner.core().env_steps(),
+                  learned.mean_speed, learned.speed_std, learned.mpg, learned.gallons_per_km, learned.mean_jerk,
+                  learned.episode_return, learned.collision ? 1 : 0, idm.mean_speed, idm.speed_std, idm.mpg,
+                  idm.gallons_per_km, idm.episode_return);
+    eval << row;
+    std::printf("%s: mean speed %.3f m/s (IDM only %.3f), speed std %.3f (IDM only %.3f), mpg %.2f (IDM only %.2f)%s\n",
+                label.c_str(), learned.mean_speed, idm.mean_speed, learned.speed_std, idm.speed_std, learned.mpg,
+                idm.mpg, learned.collision ? ", collision" : "");
+    return 0;
+}
+
+template <class Env, class Scenario>
+int run(const Options& o, const Scenario& scenario, std::size_t horizon) {
+    Env env{configure(scenario, horizon, false)};
+    Env eval_env{configure(scenario, horizon, false)};
+    Env baseline_env{configure(scenario, horizon, true)};
+    traad::OnPolicySettings common;
+    common.total_steps = o.steps;
+    common.seed = o.seed;
+    common.enhancement.enabled = o.delta > 0.0;
+    common.enhancement.delta = o.delta > 0.0 ? o.delta : 0.1;
+    if (o.smoke) common.steps_per_update = 1024;
+    if (o.algo == "ppo") {
+        traad::PpoSettings s;
+        s.common = common;
+        traad::Ppo learner(env, s);
+        return train_and_evaluate(o, learner, eval_env, baseline_env);
+    }
+    traad::TrpoSettings s;
+    s.common = common;
+    traad::Trpo learner(env, s);
+    return train_and_evaluate(o, learner, eval_env, baseline_env);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const Options o = parse(argc, argv);
+    const std::size_t horizon = o.smoke ? 200 : 0;
+    if (o.env == "ring") return run<traad::RingEnv<>>(o, traad::RingScenario{}, horizon);
+    using Road = traad::FigureEight;
+    return run<traad::FigureEightEnv<Road>>(o, traad::FigureEightScenario<Road>{Road{}}, horizon);
+}
