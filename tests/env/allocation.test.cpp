@@ -12,6 +12,7 @@
 #include <traad/env/figure_eight_env.hpp>
 #include <traad/env/lane_env.hpp>
 #include <traad/env/ring_env.hpp>
+#include <traad/road/figure_eight.hpp>
 
 namespace {
 std::atomic<std::size_t> allocations{0};
@@ -39,7 +40,7 @@ std::size_t allocations_per_episode_part(Env& env, std::size_t warm, std::size_t
 }  // namespace
 
 // The expert brakes for the small test actions when needed (gating), so no episode collides.
-TEST_CASE("Steady-state steps do not allocate (ring, lane, figure-eight; combined reward)") {
+TEST_CASE("Steady-state steps do not allocate (ring, lane, figure-eight loop and crossing; combined reward)") {
     traad::RingScenario ring;
     ring.env.warmup_steps = 50;
     ring.env.gating = {true, 0.0};
@@ -58,6 +59,12 @@ TEST_CASE("Steady-state steps do not allocate (ring, lane, figure-eight; combine
     traad::FigureEightEnv<traad::RingRoad> eight{loop};
     eight.reset(3);
     CHECK(allocations_per_episode_part(eight, 3, 200) == 0);
+
+    traad::FigureEightScenario<traad::FigureEight> crossing{traad::FigureEight{}};
+    crossing.env.gating = {true, 0.0};
+    traad::FigureEightEnv<traad::FigureEight> real{crossing};
+    real.reset(5);
+    CHECK(allocations_per_episode_part(real, 3, 200) == 0);
 }
 
 TEST_CASE("The counter sees allocations (the test above could fail)") {

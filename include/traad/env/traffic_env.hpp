@@ -24,7 +24,8 @@
 ///              other vehicle's entry of ∂s'/∂a is 0 (its update does not see u within the step)
 ///     ∂r/∂a  = ∂R/∂v'_c ∂v'_c/∂a + ∂R/∂ā_c ∂v'_c/∂a / dt + ∂R/∂u ∂u/∂a   (the objective's
 ///              hand-derived gradient, objectives/rewards.hpp; 0 on a collision)
-///     ∂o'/∂a = (∂o/∂s') (∂s'/∂a)   by one forward-mode dual pass of the scenario's `observe`
+///     ∂o'/∂a = (∂o/∂s') (∂s'/∂a)   by one forward-mode dual pass of the scenario's `observe`, its
+///              leaders of s' along ∂s'/∂a by the road contract (`leaders_along`, road/leaders.hpp)
 ///
 /// No finite differences are involved. `transition<S>` evaluates the whole step for any scalar,
 /// so a dual action gives every derivative of the step at once; the tests check the gradients
@@ -350,7 +351,10 @@ private:
         }
     }
 
-    // ∂o'/∂a = (∂o/∂s') tangent, by one dual pass of the observation at s' (= now_.state).
+    // ∂o'/∂a = (∂o/∂s') tangent, by one dual pass of the observation at s' (= now_.state). The
+    // leaders of s' along the tangent follow from its double leaders (now_.leaders) by the road
+    // contract (`leaders_along`): the same leaders a dual pass of the road would choose, with the
+    // same derivatives, without running the road's leader logic a second time.
     void observation_jvp(const TrafficState<double>& tangent, std::vector<double>& out) {
         using D = Dual<double, 1>;
         const std::size_t n = now_.state.size();
@@ -360,7 +364,7 @@ private:
             dual_state_.v[i] = D(now_.state.v[i], {tangent.v[i]});
         }
         const double t_next = time_of(total_steps_ + 1);
-        road_->leaders(dual_state_, t_next, dual_leaders_);
+        leaders_along(now_.leaders, tangent, dual_leaders_);
         dual_observation_.resize(scenario_.observation_size());
         scenario_.observe(*road_, dual_state_, t_next, dual_leaders_, settings_.controlled,
                           std::span<D>(dual_observation_));

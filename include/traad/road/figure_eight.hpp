@@ -162,18 +162,19 @@ public:
             const Conflict c = conflict(value_of(s.x[i]));
             if (!(c.u <= d_)) continue;
             Run& r = run[c.branch];
-            if (r.count == 0 || c.u < r.first_u) {
+            if (r.count == 0 || c.u < r.first_conflict.u) {
                 r.first = i;
-                r.first_u = c.u;
+                r.first_conflict = c;
             }
             ++r.count;
         }
         if (run[0].count == 0 || run[1].count == 0) return;
 
         // Merge in (u, index) order; each vehicle's priority vehicle is the last one taken from
-        // the other run.
+        // the other run. head[b] is the next vehicle of run b and its conflict, computed once.
         std::size_t taken[2] = {0, 0};
-        std::size_t last[2] = {0, 0};
+        Head head[2] = {{run[0].first, run[0].first_conflict}, {run[1].first, run[1].first_conflict}};
+        Head last[2] = {};
         bool any[2] = {false, false};
         while (taken[0] < run[0].count || taken[1] < run[1].count) {
             int b;
@@ -182,16 +183,16 @@ public:
             } else if (taken[1] == run[1].count) {
                 b = 0;
             } else {
-                const std::size_t i0 = (run[0].first + taken[0]) % n;
-                const std::size_t i1 = (run[1].first + taken[1]) % n;
-                const double u0 = conflict(value_of(s.x[i0])).u;
-                const double u1 = conflict(value_of(s.x[i1])).u;
-                b = (u1 < u0 || (u1 == u0 && i1 < i0)) ? 1 : 0;
+                const double u0 = head[0].conflict.u, u1 = head[1].conflict.u;
+                b = (u1 < u0 || (u1 == u0 && head[1].index < head[0].index)) ? 1 : 0;
             }
-            const std::size_t i = (run[b].first + taken[b]) % n;
-            ++taken[b];
-            if (any[1 - b]) yield(s, i, last[1 - b], out, kinds);
-            last[b] = i;
+            const Head h = head[b];
+            if (++taken[b] < run[b].count) {
+                const std::size_t next = (run[b].first + taken[b]) % n;
+                head[b] = {next, conflict(value_of(s.x[next]))};
+            }
+            if (any[1 - b]) yield(s, h, last[1 - b], out, kinds);
+            last[b] = h;
             any[b] = true;
         }
     }
@@ -296,23 +297,33 @@ public:
         }
         const double k = e < l_ ? m : m + 1.0;
         const double u = k * half_ - x;
-        return {u, k, std::fmod(k, 2.0) == 0.0 ? 0 : 1};
+        // k is integer-valued, so k/2 is exact and whole exactly when k is even (as k mod 2 == 0,
+        // without a call of fmod).
+        const double half_k = 0.5 * k;
+        return {u, k, std::floor(half_k) == half_k ? 0 : 1};
     }
 
 private:
     struct Run {
-        std::size_t first = 0;  // index of the vehicle with the smallest u
-        double first_u = 0.0;
+        std::size_t first = 0;     // index of the vehicle with the smallest u
+        Conflict first_conflict{};  // its conflict
         std::size_t count = 0;
+    };
+
+    // A vehicle of an approach run with its conflict.
+    struct Head {
+        std::size_t index = 0;
+        Conflict conflict{};
     };
 
     // Vehicle i meets its priority vehicle j at the crossing: replace its leader when the
     // crossing candidate is nearer than the real leader (ties keep the real leader).
     template <class S>
-    void yield(const TrafficState<S>& s, std::size_t i, std::size_t j, Leaders<S>& out,
+    void yield(const TrafficState<S>& s, const Head& vehicle, const Head& priority, Leaders<S>& out,
                std::vector<FigureEightLeader>* kinds) const {
-        const Conflict ci = conflict(value_of(s.x[i]));
-        const Conflict cj = conflict(value_of(s.x[j]));
+        const std::size_t i = vehicle.index, j = priority.index;
+        const Conflict& ci = vehicle.conflict;
+        const Conflict& cj = priority.conflict;
         const double sigma = ci.u - cj.u;
         const double real = value_of(out.spacing[i]);
         if (ci.u <= 0.0 || sigma - l_ >= gy_) {

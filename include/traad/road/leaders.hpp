@@ -3,14 +3,23 @@
 /// `Leaders<S>`: what a road tells the car-following model each step — for every vehicle the
 /// index of the vehicle it follows, the front-to-front spacing to it and the leader's speed.
 ///
-/// Contract every road keeps (the Jacobian policies rely on it): the spacing of vehicle i is
-/// `x_leader − x_i + offset_i`, where `offset_i` does not depend on the state (the ring length
-/// across the seam, 0 elsewhere). Hence ∂spacing_i/∂x_i = −1 and ∂spacing_i/∂x_leader = +1.
-/// A vehicle with `index[i] == no_leader` follows nothing in the state: it drives on a free road
-/// (spacing = +∞) or behind an external leader given as a function of time.
+/// Contract every road keeps (the Jacobian policies and `leaders_along` rely on it): the spacing
+/// of vehicle i is `x_leader − x_i + offset_i`, where `offset_i` does not depend on the state (the
+/// ring length across the seam, the figure-eight's crossing offset, 0 elsewhere), and `v_lead_i`
+/// is `v_leader`. Hence ∂spacing_i/∂x_i = −1, ∂spacing_i/∂x_leader = +1, ∂v_lead_i/∂v_leader = 1.
+/// Which leader is chosen depends on the state only through its values (it is piecewise
+/// constant), so derivatives are taken with the leaders fixed. A vehicle with
+/// `index[i] == no_leader` follows nothing in the state: either it is behind something outside
+/// the state at a position p_i(t) (an external leader, the figure-eight's stop line) — spacing
+/// p_i(t) − x_i, `v_lead_i` a function of time only — or it drives on a free road: spacing +∞
+/// (a constant) and `v_lead_i = v_i` (`OpenLane`; the interaction term vanishes).
 
+#include <cmath>
 #include <cstddef>
 #include <vector>
+
+#include "traad/autodiff/dual.hpp"
+#include "traad/core/state.hpp"
 
 namespace traad {
 
@@ -30,5 +39,36 @@ struct Leaders {
     }
     std::size_t size() const noexcept { return index.size(); }
 };
+
+/// The leaders of a state s along a state tangent (ẋ, v̇): `out` holds the values of `l` (the
+/// road's leaders of s) with their directional derivatives by the contract (file comment),
+///
+///     leader j in the state   ∂spacing = ẋ_j − ẋ_i,  ∂v_lead = v̇_j   (j = i on a ring of one)
+///     outside the state       ∂spacing = −ẋ_i,       ∂v_lead = 0
+///     free road (spacing +∞)  ∂spacing = 0,          ∂v_lead = v̇_i
+///
+/// which is what the road's own `leaders` gives on the dual state (s, (ẋ, v̇)), to the sign of a
+/// zero, without running its leader logic again (on the figure-eight, the crossing). O(N).
+inline void leaders_along(const Leaders<double>& l, const TrafficState<double>& tangent,
+                          Leaders<Dual<double, 1>>& out) {
+    using D = Dual<double, 1>;
+    const std::size_t n = l.size();
+    out.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const int j = l.index[i];
+        out.index[i] = j;
+        if (j != Leaders<double>::no_leader) {
+            const auto k = static_cast<std::size_t>(j);
+            out.spacing[i] = D(l.spacing[i], {tangent.x[k] - tangent.x[i]});
+            out.v_lead[i] = D(l.v_lead[i], {tangent.v[k]});
+        } else if (std::isfinite(l.spacing[i])) {
+            out.spacing[i] = D(l.spacing[i], {-tangent.x[i]});
+            out.v_lead[i] = D(l.v_lead[i]);
+        } else {
+            out.spacing[i] = D(l.spacing[i]);
+            out.v_lead[i] = D(l.v_lead[i], {tangent.v[i]});
+        }
+    }
+}
 
 }  // namespace traad
