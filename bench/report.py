@@ -187,13 +187,17 @@ def env_section(env_path: pathlib.Path, traci_path: pathlib.Path) -> list[str]:
     data = json.loads(env_path.read_text())
     ctx = data["context"]
     scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}
+    # With --benchmark_repetitions (bench/run.sh gives env_step 5) each figure is the median of
+    # the repetitions, wall and CPU time alike; a single run is taken as it is.
+    medians = [b for b in data["benchmarks"] if b.get("aggregate_name") == "median"]
+    runs = medians or [b for b in data["benchmarks"] if b.get("run_type", "iteration") == "iteration"]
     rate, ns, cpu = {}, {}, {}
-    for b in data["benchmarks"]:
-        if b.get("run_type", "iteration") != "iteration":
-            continue
-        rate[b["name"].removesuffix("/real_time")] = b["items_per_second"]
-        ns[b["name"].removesuffix("/real_time")] = b["real_time"] * scale[b["time_unit"]]
-        cpu[b["name"].removesuffix("/real_time")] = b["cpu_time"] * scale[b["time_unit"]]
+    for b in runs:
+        key = b["run_name"].removesuffix("/real_time")
+        rate[key] = b["items_per_second"]
+        ns[key] = b["real_time"] * scale[b["time_unit"]]
+        cpu[key] = b["cpu_time"] * scale[b["time_unit"]]
+    repetitions = max((b.get("repetitions", 1) for b in runs), default=1)
     batches = sorted({int(k.split("/")[2]) for k in rate if "_batch/" in k})
     load = ctx.get("load_avg", [])
     out = ["## Environments (`bench/env_step.cpp`, `bench/traci_ring.py`)", "",
@@ -201,10 +205,16 @@ def env_section(env_path: pathlib.Path, traci_path: pathlib.Path) -> list[str]:
            "`step(a)`: observation, reward, info and ∂r/∂a, ∂s'/∂a, ∂o'/∂a), FLOW's settings, gating on,",
            "8 prepared actions cycled, episodes reset outside the timer. Batched: `EnvBatch` on 2 threads",
            "(the calling one included); a batch step counts each of its environments.",
-           "Measured by `<bench build>/bench/env_step` (bench/run.sh), "
+           "Measured by `<bench build>/bench/env_step` (bench/run.sh"
+           + (f", the median of {repetitions} repetitions" if repetitions > 1 else "") + "), "
            f"{ctx.get('date', '?')}; 1/5/15-minute load average when it started: "
            + " / ".join(f"{x:.1f}" for x in load) + f" on {ctx.get('num_cpus', '?')} CPUs (other work on the",
-           "machine takes cores from the batch's second thread).", "",
+           "machine takes cores from the batch's second thread, and wall time from the single thread:",
+           "the per-CPU-second rate is the steadier figure). To refresh only this section:", "",
+           "    cmake --build <bench build> -j 1 --target env_step",
+           "    <bench build>/bench/env_step --benchmark_min_time=0.3 --benchmark_repetitions=5 \\",
+           "        --benchmark_out=bench/results/env_step.json --benchmark_out_format=json",
+           "    python3 bench/report.py bench/results docs/benchmarks.md", "",
            "| environment | 1 thread | 1 thread, per CPU second | "
            + " | ".join(f"batch of {n}, 2 threads" for n in batches) + " |",
            "|---|---|---|" + "---|" * len(batches)]

@@ -17,8 +17,12 @@ nproc >> "$results/machine.txt"
 for exe in "$build"/bench/*; do
   [ -x "$exe" ] && [ -f "$exe" ] || continue
   name=$(basename "$exe")
-  echo "== $name (min time ${min_time} s)"
-  "$exe" --benchmark_min_time="$min_time" --benchmark_out="$results/$name.json" --benchmark_out_format=json
+  # The environments' steps/s (issue 6's target) on a shared machine: the median of 5 repetitions.
+  repetitions=1
+  [ "$name" = env_step ] && repetitions=5
+  echo "== $name (min time ${min_time} s, ${repetitions} repetition(s))"
+  "$exe" --benchmark_min_time="$min_time" --benchmark_repetitions="$repetitions" \
+    --benchmark_out="$results/$name.json" --benchmark_out_format=json
 done
 
 # The paper's own baseline: PyTorch autograd on the same step (python3-torch, installed by

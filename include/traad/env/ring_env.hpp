@@ -14,7 +14,7 @@
 ///
 /// d_c is the controlled vehicle's front-to-front spacing to its leader (FLOW's headway
 /// (x_L − x_c) mod ℓ). The observation's gradient: ∂o/∂x_c = [0, 0, −1/ℓ_max],
-/// ∂o/∂v_c = [1/15, −1/15, 0] (computed by `TrafficEnv` with a dual pass).
+/// ∂o/∂v_c = [1/15, −1/15, 0] (computed by `TrafficEnv` with a dual pass of `observe`).
 /// FLOW's example does not clip actions (`clip_actions=False`); traad clips to the bounds.
 
 #include <cmath>
