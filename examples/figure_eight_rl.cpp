@@ -12,6 +12,7 @@
 // examples/figure_eight_rl.py runs the whole sweep of docs/reproduction.md and plots it.
 // `--smoke` trains for 4096 steps with short episodes (the CTest smoke test).
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -40,6 +41,10 @@ struct Options {
     std::uint64_t seed = 1;
     std::size_t steps = 200'000;
     std::filesystem::path out = "out/rl";
+    double gate = std::nan("");  // gating threshold, m/s² (NaN: no gating)
+    double gamma = 0.999;  // FLOW's singleagent_figure_eight and singleagent_ring
+    double lambda = 0.97;
+    bool normalize = false;
     bool smoke = false;
     bool quiet = false;
 };
@@ -66,6 +71,10 @@ Options parse(int argc, char** argv) {
             else if (arg == "--seed") o.seed = std::stoull(value());
             else if (arg == "--steps") o.steps = std::stoull(value());
             else if (arg == "--out") o.out = value();
+            else if (arg == "--gate") o.gate = std::stod(value());
+            else if (arg == "--normalize") o.normalize = true;
+            else if (arg == "--gamma") o.gamma = std::stod(value());
+            else if (arg == "--lambda") o.lambda = std::stod(value());
             else if (arg == "--quiet") o.quiet = true;
             else if (arg == "--smoke") o.smoke = true;
             else usage("unknown argument " + std::string(arg));
@@ -83,8 +92,9 @@ Options parse(int argc, char** argv) {
 // The environment of `--env`, with `horizon` steps per episode (0: FLOW's) and, when
 // `idm_only`, the IDM expert always driving the controlled vehicle.
 template <class Scenario>
-Scenario configure(Scenario sc, std::size_t horizon, bool idm_only) {
+Scenario configure(Scenario sc, std::size_t horizon, double gate, bool idm_only) {
     if (horizon > 0) sc.env.horizon = horizon;
+    if (!std::isnan(gate)) sc.env.gating = {true, gate};
     if (idm_only) sc.env.gating = {true, std::numeric_limits<double>::infinity()};
     return sc;
 }
@@ -140,12 +150,15 @@ int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& b
 
 template <class Env, class Scenario>
 int run(const Options& o, const Scenario& scenario, std::size_t horizon) {
-    Env env{configure(scenario, horizon, false)};
-    Env eval_env{configure(scenario, horizon, false)};
-    Env baseline_env{configure(scenario, horizon, true)};
+    Env env{configure(scenario, horizon, o.gate, false)};
+    Env eval_env{configure(scenario, horizon, o.gate, false)};
+    Env baseline_env{configure(scenario, horizon, o.gate, true)};
     traad::OnPolicySettings common;
     common.total_steps = o.steps;
     common.seed = o.seed;
+    common.normalize_observations = o.normalize;
+    common.gamma = o.gamma;
+    common.gae_lambda = o.lambda;
     common.enhancement.enabled = o.delta > 0.0;
     common.enhancement.delta = o.delta > 0.0 ? o.delta : 0.1;
     if (o.smoke) common.steps_per_update = 1024;
