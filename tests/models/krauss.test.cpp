@@ -1,4 +1,5 @@
-// Krauss (SUMO's default model): the safe speed against a transcription of SUMO's code, the
+// Krauss (SUMO's default model): the safe speed against a transcription of SUMO's code, its follow
+// speed (closer than s0, emergency refinement) against SUMO's formulas, the
 // update's behaviour (free road, dawdling statistics, stopping behind an obstacle), the
 // partials (state and parameters) against duals and central differences, every Jacobian
 // policy through MapStep, the tie rule at a kink, seeded reproducibility, validation, and a
@@ -48,6 +49,26 @@ double sumo_safe_stop_speed(double gap, double decel, double headway, double ts)
     const double h = 0.5 * n * (n - 1) * b * s + n * b * t;
     const double r = (g - h) / (n * s + t);
     return n * b + r;
+}
+
+// SUMO 1.15's follow speed, MSCFModel::maximumSafeFollowSpeed (semi-implicit update), written
+// here from its formulas: the stop speed for the leader's brake gap when g = s − s0 >= 0, else
+// braking at b_e; then, if that asks for more than b, the deceleration of
+// calculateEmergencyDeceleration (leader braking at b) amplified by 1.2, between b and the asked.
+double sumo_follow_speed(const KraussParameters<>& p, double v, double v_lead, double s, double dt) {
+    const double b = p.deceleration, be = p.emergency_deceleration, g = s - p.min_gap;
+    double x = g >= 0.0 ? sumo_safe_stop_speed(g + sumo_brake_gap(v_lead, b, dt), b, p.tau, dt)
+                        : std::max(v - be * dt, 0.0);
+    const double asked = (v - x) / dt;
+    if (b != be && asked > b + 0.001) {
+        double needed = be;
+        if (g > 0.0) {
+            const double stop_behind = v * v / (2.0 * (g + v_lead * v_lead / (2.0 * b)));
+            needed = stop_behind <= b ? stop_behind : (v * v - v_lead * v_lead) / (2.0 * g);
+        }
+        x = std::max(v - dt * std::min(std::max(1.2 * needed, b), asked), 0.0);
+    }
+    return x;
 }
 
 using D8 = traad::Dual<double, 8>;
@@ -127,6 +148,68 @@ TEST_CASE("Krauss safe speed = SUMO's maximumSafeFollowSpeed (transcribed) to ro
     CHECK(krauss.safe_speed(1.0, 0.0, 0.1) == 0.0);  // closer than s0 to a standing leader
 }
 
+TEST_CASE("Krauss follow speed = SUMO's, with the case closer than s0 and the emergency refinement") {
+    int refined = 0, too_close = 0;
+    for (const double dt : {0.1, 0.5, 1.0}) {
+        for (const double be : {4.5, 9.0}) {
+            auto p = KraussParameters<>::deterministic();
+            p.emergency_deceleration = be;
+            const Krauss<> krauss{p};
+            std::mt19937_64 rng(31);
+            std::uniform_real_distribution<double> speed(0.0, 20.0), gap(0.0, 25.0);
+            for (int k = 0; k < 3000; ++k) {
+                const double v = speed(rng), vl = speed(rng), s = k % 3 == 0 ? gap(rng) * 0.1 : gap(rng);
+                CAPTURE(dt);
+                CAPTURE(be);
+                CAPTURE(v);
+                CAPTURE(vl);
+                CAPTURE(s);
+                const double ours = krauss.follow_speed(v, vl, s, dt);
+                CHECK(ours == doctest::Approx(sumo_follow_speed(p, v, vl, s, dt)).epsilon(1e-13).scale(1.0));
+                const double plain = s >= p.min_gap ? krauss.safe_speed(s, vl, dt) : std::max(v - be * dt, 0.0);
+                if (ours != plain) ++refined;
+                if (s < p.min_gap) ++too_close;
+            }
+        }
+    }
+    CHECK(refined > 500);  // the refinement acts often on these points ...
+    CHECK(too_close > 500);  // ... and so does the case closer than s0
+}
+
+TEST_CASE("Krauss emergency braking: only as hard as needed (SUMO's refinement), and a standstill below 1e-4 dt") {
+    // 8.5 m/s, 1.5 m beyond s0 behind a leader at 8.5 m/s: the safe speed asks for far more than
+    // b, but braking at 1.2 v²/(2 (g + v_l²/(2b))) suffices (it is above b here, below b_e).
+    const double dt = 0.1, v = 8.5, vl = 8.5;
+    auto p = KraussParameters<>::deterministic();
+    const Krauss<> krauss{p};
+    const double s = p.min_gap + 1.5;
+    REQUIRE((v - krauss.safe_speed(s, vl, dt)) / dt > p.emergency_deceleration);
+    const double needed = 1.2 * v * v / (2.0 * (1.5 + vl * vl / (2.0 * p.deceleration)));
+    REQUIRE(needed > p.deceleration);
+    REQUIRE(needed < p.emergency_deceleration);
+    const VehicleContext ctx{0.0, 0};
+    CHECK(krauss.next_speed(v, vl, s, dt, ctx) == doctest::Approx(v - needed * dt).epsilon(1e-14));
+    // With b_e = b there is no refinement: v' = v − b dt, the lower bound.
+    p.emergency_deceleration = p.deceleration;
+    CHECK(Krauss<>{p}.next_speed(v, vl, s, dt, ctx) == doctest::Approx(v - p.deceleration * dt).epsilon(1e-14));
+    // Creeping up to a standing leader: a next speed below 1e-4 dt (m/s) is 0, as in SUMO.
+    for (const double step : {0.1, 1.0}) {
+        CAPTURE(step);
+        const double tiny = 0.4e-4 * step * p.tau;  // G = tiny: v_safe = G / τ < 1e-4 dt
+        const double close = p.min_gap + 0.001 + tiny;
+        const double creeping = krauss.follow_speed(1e-3, 0.0, close, step);
+        REQUIRE(creeping > 0.0);
+        REQUIRE(creeping < 1e-4 * step);
+        CHECK(krauss.next_speed(1e-3, 0.0, close, step, ctx) == 0.0);
+        const auto pa = krauss.partials(1e-3, 0.0, close, step, ctx);
+        CHECK(pa.speed == 0.0);
+        CHECK(pa.d_gap == 0.0);
+        CHECK(pa.d_speed == 0.0);
+        // Ten times the room: above the threshold the speed is kept.
+        CHECK(krauss.next_speed(1e-3, 0.0, p.min_gap + 0.001 + 10.0 * tiny, step, ctx) > 1e-4 * step);
+    }
+}
+
 TEST_CASE("Krauss safe speed is continuous where the number of braking steps n jumps") {
     const Krauss<> krauss{};
     const double dt = 0.1, B = 4.5 * dt, tau = 1.0;
@@ -196,7 +279,7 @@ TEST_CASE("Krauss partials: analytic = dual (1e-12) = central differences (1e-7)
         p.seed = 5;
         const Krauss<> krauss{p};
         const double dt = 0.1;
-        int safe_bound = 0;
+        int safe_bound = 0, refined = 0;
         for (const auto& q : sample_points(17, 200)) {
             const VehicleContext ctx{3.0, static_cast<std::size_t>(q.gap * 10)};
             if (!traad::test::away_from_kinks(krauss, q.v, q.v_lead, q.gap, dt, ctx, 1e-4, 1e-4)) continue;
@@ -218,8 +301,11 @@ TEST_CASE("Krauss partials: analytic = dual (1e-12) = central differences (1e-7)
             CHECK(std::abs(pa.d_speed - (f(q.v + h, q.v_lead, q.gap) - f(q.v - h, q.v_lead, q.gap)) / (2 * h)) <= 1e-7);
             CHECK(std::abs(pa.d_leader_speed - (f(q.v, q.v_lead + h, q.gap) - f(q.v, q.v_lead - h, q.gap)) / (2 * h)) <= 1e-7);
             if (pa.d_gap != 0.0) ++safe_bound;
+            if (q.gap >= p.min_gap && krauss.follow_speed(q.v, q.v_lead, q.gap, dt) != krauss.safe_speed(q.gap, q.v_lead, dt))
+                ++refined;
         }
         CHECK(safe_bound > 50);  // the safe speed binds often: its partials are exercised
+        CHECK(refined > 20);  // ... and so does the emergency refinement (its non-linear branches)
     }
 }
 

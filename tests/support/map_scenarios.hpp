@@ -1,9 +1,12 @@
 #pragma once
 // Keeps random states away from the kinks of a map model (Krauss, Newell), so that central
-// differences never straddle two branches. These models are piecewise linear in the state
-// (within a branch every partial is constant), so a point is near a kink exactly when its
-// partials change between the point and a probe a margin away in gap, own or leader speed.
+// differences never straddle two branches. These models are piecewise smooth in the state, and
+// mostly piecewise linear (within a branch every partial is constant; Krauss's emergency
+// braking is the exception, smooth but not linear), so a point is near a kink when a partial's
+// second difference over the probes a margin away in gap, own or leader speed, p(+h) + p(−h) − 2 p,
+// is not negligible: exactly 0 on a linear branch, O(h²) on a smooth one, a jump at a kink.
 
+#include <cmath>
 #include <cstddef>
 
 #include <traad/core/random.hpp>
@@ -20,17 +23,19 @@ enum : int { near_gap_kink = 1, near_speed_kink = 2, near_leader_speed_kink = 4 
 template <class Model>
 int kinks_near(const Model& model, double v, double v_lead, double gap, double dt, const VehicleContext& ctx,
                double gap_margin, double speed_margin) {
+    constexpr double tolerance = 1e-6;  // relative: well above O(h²) curvature, far below a branch jump
     const auto p = model.partials(v, v_lead, gap, dt, ctx);
-    auto differs = [&](double vv, double vl, double g) {
-        const auto q = model.partials(vv, vl, g, dt, ctx);
-        return q.d_gap != p.d_gap || q.d_speed != p.d_speed || q.d_leader_speed != p.d_leader_speed;
+    auto bent = [&](double dv, double dvl, double dg) {
+        const auto up = model.partials(v + dv, v_lead + dvl, gap + dg, dt, ctx);
+        const auto down = model.partials(v - dv, v_lead - dvl, gap - dg, dt, ctx);
+        auto off = [](double a, double b, double c) { return std::abs(a + b - 2.0 * c) > tolerance * (1.0 + std::abs(c)); };
+        return off(up.d_gap, down.d_gap, p.d_gap) || off(up.d_speed, down.d_speed, p.d_speed) ||
+               off(up.d_leader_speed, down.d_leader_speed, p.d_leader_speed);
     };
     int near = 0;
-    for (double sgn : {-1.0, 1.0}) {
-        if (differs(v, v_lead, gap + sgn * gap_margin)) near |= near_gap_kink;
-        if (differs(v + sgn * speed_margin, v_lead, gap)) near |= near_speed_kink;
-        if (differs(v, v_lead + sgn * speed_margin, gap)) near |= near_leader_speed_kink;
-    }
+    if (bent(0.0, 0.0, gap_margin)) near |= near_gap_kink;
+    if (bent(speed_margin, 0.0, 0.0)) near |= near_speed_kink;
+    if (bent(0.0, speed_margin, 0.0)) near |= near_leader_speed_kink;
     return near;
 }
 

@@ -12,10 +12,26 @@
 ///     n = ⌊½ − (τ − ½ √(dt² + 4 (dt (2G/B − τ) + τ²))) / dt⌋
 ///     h = ½ n (n − 1) B dt + n B τ,      v_safe = n B + (G − h) / (n dt + τ)
 ///
-/// and v_safe = 0 if G <= 0, +∞ on a free road (s = +∞). SUMO's speed finalisation with its
-/// deceleration bounds and dawdling then gives
+/// and v_safe = 0 if G <= 0, +∞ on a free road (s = +∞). That is SUMO's stop speed for the
+/// leader's braking distance; SUMO's follow speed (maximumSafeFollowSpeed) adds two cases, both
+/// with g = s − s0 (SUMO's gap):
 ///
-///     v_pos = min(min(v_max, v + a dt), v_safe)                       (desired, safe speed)
+///     x = v_safe                                  if g >= 0
+///     x = max(0, v − b_e dt)                      if g < 0  (closer than s0)
+///
+/// and, when b_e ≠ b and x asks for braking harder than b (D = (v − x)/dt > b + ε), the
+/// emergency refinement: with the leader braking at b (its brake distance d_l = v_l²/(2b)),
+///
+///     b_req = b_e                       if g <= 0
+///           = v² / (2 (g + d_l))        if that is <= b          (stopping behind it is possible)
+///           = (v² − v_l²) / (2 g)       otherwise
+///     x = max(0, v − dt min(max(1.2 b_req, b), D))                (1.2: SUMO's amplifier)
+///
+/// i.e. a vehicle that is too close brakes only as hard as it needs, not at b_e at once (SUMO's
+/// calculateEmergencyDeceleration). SUMO's speed finalisation with its deceleration bounds and
+/// dawdling then gives
+///
+///     v_pos = min(min(v_max, v + a dt), x)                            (desired, safe speed)
 ///     v_min = min(max(0, v − b dt), max(v_pos, max(0, v − b_e dt)))    (brake at most b unless unsafe)
 ///     v_hi  = max(v_min, v_pos)
 ///     v'    = max(v_min, max(0, v_hi − dt σ r min(a, v_hi)))            (dawdling, r ~ U[0, 1))
@@ -23,9 +39,13 @@
 /// with r drawn per vehicle and step from `uniform_draw(seed, {t, i})` (core/random.hpp), so
 /// σ = 0 is deterministic and σ > 0 is reproducible from its seed. SUMO's dawdling compares
 /// the speed (m/s) with the acceleration's number (m/s²): min(a, v_hi) is that comparison.
-/// The lane speed limit and the vehicle's maximum speed are one parameter v_max here. Not
-/// modelled: SUMO's extra emergency-deceleration refinement of v_safe when a follower would
-/// need to brake harder than b, and per-vehicle speed factors.
+/// Last, as SUMO's vehicle does after its model (MSVehicle::executeMove), v' = 0 when
+/// v' < 1e-4 dt (NUMERICAL_EPS_SPEED, 1e-5 m/s at dt = 0.1 s): a creeping approach to a
+/// standing leader ends in a standstill.
+/// The lane speed limit and the vehicle's maximum speed are one parameter v_max here, and the
+/// leader's (apparent) deceleration is the follower's b. Not modelled: per-vehicle speed
+/// factors, and SUMO's braking above the lane's limit (a vehicle faster than v_max brakes here
+/// by the bounds above).
 ///
 /// Partials. v' is piecewise smooth: each min/max selects one candidate and v' carries that
 /// candidate's derivative (ties go to the first argument, the library's rule), scaled by
@@ -40,9 +60,20 @@
 ///                                             ∂/∂b = dt (n − (½ n (n−1) dt + n τ) w) − w dt² m (m+1)/2
 ///     0               0      0      0
 ///
+/// and, in the emergency refinement, x = v − dt q with q one of 1.2 b_req, b, D (∂D = (∂v − ∂x₀)/dt
+/// for the unrefined x₀); with E = g + d_l, b₁ = v²/(2E), b₂ = (v² − v_l²)/(2g):
+///
+///     candidate      ∂/∂s       ∂/∂v    ∂/∂v_l            parameters
+///     b₁            −b₁/E       v/E     −b₁ v_l/(b E)     ∂/∂s0 = b₁/E, ∂/∂b = b₁ d_l/(b E)
+///     b₂            −b₂/g       v/g     −v_l/g            ∂/∂s0 = b₂/g
+///     b_e, b         0          0       0                 ∂/∂b_e = 1, ∂/∂b = 1
+///
+/// b₁ and b₂ are smooth but not linear in the state: the only non-linear branches of the update.
+///
 /// and dawdling adds ∂/∂σ = −dt r min(a, v_hi) (plus ∂/∂a = −dt σ r where min picks a); the
 /// length enters through the gap, ∂/∂l = −∂/∂s. n and m are piecewise constant; v_safe is
-/// continuous across their jumps (h(n+1) − h(n) = B (n dt + τ)), so those are kinks too.
+/// continuous across their jumps (h(n+1) − h(n) = B (n dt + τ)), so those are kinks too. The
+/// refinement's switch (D = b + ε) is a small jump (at most ε dt in v'), not only a kink.
 ///
 /// The update has no branch (every case is a select) and n, m come from integer conversion
 /// rather than std::floor / std::trunc (library calls without SSE4.1). GCC 12 vectorises the
@@ -142,7 +173,11 @@ struct KraussKernel {
     T accel, decel, emergency, sigma, tau, min_gap, length, max_speed;
     std::uint64_t seed;
 
-    static constexpr double numerical_eps = 0.001;  ///< SUMO's NUMERICAL_EPS, m
+    static constexpr double numerical_eps = 0.001;        ///< SUMO's NUMERICAL_EPS, m (and m/s²)
+    static constexpr double emergency_amplifier = 1.2;  ///< SUMO's EMERGENCY_DECEL_AMPLIFIER
+    /// A next speed below this times dt (m/s, per s of step) is set to 0: SUMO's vehicle does so
+    /// (NUMERICAL_EPS_SPEED = 0.1 NUMERICAL_EPS TS, 1e-5 m/s at dt = 0.1 s) when it is not at a stop.
+    static constexpr double standstill_speed = 1e-4;
 
     /// The safe speed (file comment) from the gap s (m) and the leader's speed (m/s).
     template <class S>
@@ -174,13 +209,36 @@ struct KraussKernel {
         return {value, G, h, n, m, branch};
     }
 
+    /// SUMO's follow speed x (file comment): the safe speed, the case closer than s0 and the
+    /// emergency refinement, from own speed v, leader speed v_l (m/s), gap s (m) and dt (s).
+    /// Branch-free (selects only), like `safe_speed`; the quotients of the branches not taken
+    /// are computed on a guarded denominator, so no NaN is formed.
+    template <class S>
+    promote_t<S, T> follow_speed(const S& v, const S& v_lead, const S& gap, double dt) const {
+        using R = promote_t<S, T>;
+        const R v_safe = safe_speed(gap, v_lead, dt).value;
+        const R g = gap - min_gap;
+        const double gv = value_of(g);
+        const R x0 = gv >= 0.0 ? v_safe : detail::max_of(R(v - emergency * dt), R{});
+        const R wanted = (v - x0) / dt;
+        const bool refine = value_of(decel) != value_of(emergency) && value_of(wanted) > value_of(decel) + numerical_eps;
+        const R g_guarded = gv > 0.0 ? g : R(1.0);
+        const R leader_brake = 0.5 * v_lead * v_lead / decel;
+        const R b1 = 0.5 * v * v / (g_guarded + leader_brake);
+        const R b2 = 0.5 * (v * v - v_lead * v_lead) / g_guarded;
+        const R required = !(gv > 0.0) ? R(R{} + emergency) : value_of(b1) <= value_of(decel) ? b1 : b2;
+        const R q = detail::min_of(detail::max_of(R(emergency_amplifier * required), R(R{} + decel)), wanted);
+        const R x_refined = detail::max_of(R(v - q * dt), R{});
+        return refine ? x_refined : x0;
+    }
+
     /// v' (m/s) from own speed v, leader speed v_l (m/s), gap s (m), step dt (s) and the
     /// vehicle's context (the key of its dawdling draw).
     template <class S>
     promote_t<S, T> next_speed(const S& v, const S& v_lead, const S& gap, double dt,
                                const VehicleContext& context) const {
         using R = promote_t<S, T>;
-        const R v_safe = safe_speed(gap, v_lead, dt).value;
+        const R v_safe = follow_speed(v, v_lead, gap, dt);
         const R v_accel = v + accel * dt;
         const R v_pos = detail::min_of(detail::min_of(R{} + max_speed, v_accel), v_safe);
         const R v_brake = v - decel * dt;
@@ -189,11 +247,13 @@ struct KraussKernel {
                                        detail::max_of(v_pos, detail::max_of(R{}, v_emergency)));
         const R v_hi = detail::max_of(v_min, v_pos);
         if constexpr (!Dawdle) {
-            return v_hi;  // = max(v_min, max(0, v_hi − 0)): v_hi >= v_min >= 0
+            // v_hi = max(v_min, max(0, v_hi − 0)): v_hi >= v_min >= 0
+            return value_of(v_hi) < standstill_speed * dt ? R{} : v_hi;
         } else {
             const double r = uniform_draw(seed, context);
             const R dawdled = v_hi - dt * sigma * r * detail::min_of(R{} + accel, v_hi);
-            return detail::max_of(v_min, detail::max_of(R{}, dawdled));
+            const R v_next = detail::max_of(v_min, detail::max_of(R{}, dawdled));
+            return value_of(v_next) < standstill_speed * dt ? R{} : v_next;
         }
     }
 
@@ -216,6 +276,53 @@ struct KraussKernel {
     }
 
 private:
+    // `follow_speed` on candidates, from the safe-speed candidate; values and selections are
+    // those of `follow_speed`, expression for expression.
+    template <std::size_t P, class S, class C>
+    C follow_candidate(const C& v_safe, const S& v, const S& v_lead, const S& gap, double dt) const {
+        using R = promote_t<S, T>;
+        constexpr std::size_t b_ = 4, be_ = 5, s0_ = 8;
+        const C zero{R{}};
+        const R g = gap - min_gap;
+        const double gv = value_of(g);
+        C stop_now{R(v - emergency * dt)};
+        stop_now.d[1] = R(1.0);
+        if constexpr (P > 0) stop_now.d[be_] = R(-dt);
+        const C x0 = gv >= 0.0 ? v_safe : pick_max(stop_now, zero);
+        C wanted{(v - x0.value) / dt};
+        for (std::size_t j = 0; j < wanted.d.size(); ++j) wanted.d[j] = ((j == 1 ? R(1.0) : R{}) - x0.d[j]) / dt;
+        const bool refine = value_of(decel) != value_of(emergency) && value_of(wanted.value) > value_of(decel) + numerical_eps;
+        if (!refine) return x0;
+
+        const R g_guarded = gv > 0.0 ? g : R(1.0);
+        const R leader_brake = 0.5 * v_lead * v_lead / decel;
+        const R e = g_guarded + leader_brake;
+        C b1{0.5 * v * v / e};
+        b1.d[0] = -b1.value / e;
+        b1.d[1] = v / e;
+        b1.d[2] = -b1.value * (v_lead / decel) / e;
+        C b2{0.5 * (v * v - v_lead * v_lead) / g_guarded};
+        b2.d[0] = -b2.value / g_guarded;
+        b2.d[1] = v / g_guarded;
+        b2.d[2] = -v_lead / g_guarded;
+        C c_emergency{R{} + emergency};
+        C c_decel{R{} + decel};
+        if constexpr (P > 0) {
+            b1.d[s0_] = b1.value / e;
+            b1.d[b_] = b1.value * leader_brake / (decel * e);
+            b2.d[s0_] = b2.value / g_guarded;
+            c_emergency.d[be_] = R(1.0);
+            c_decel.d[b_] = R(1.0);
+        }
+        const C required = !(gv > 0.0) ? c_emergency : value_of(b1.value) <= value_of(decel) ? b1 : b2;
+        C amplified{emergency_amplifier * required.value};
+        for (std::size_t j = 0; j < amplified.d.size(); ++j) amplified.d[j] = emergency_amplifier * required.d[j];
+        const C q = pick_min(pick_max(amplified, c_decel), wanted);
+        C refined{v - q.value * dt};
+        for (std::size_t j = 0; j < refined.d.size(); ++j) refined.d[j] = (j == 1 ? R(1.0) : R{}) - dt * q.d[j];
+        return pick_max(refined, zero);
+    }
+
     // The update of `next_speed` on candidates that carry their hand-derived derivatives
     // (3 state partials and P parameter partials). Values and selections are those of
     // `next_speed`, expression for expression, so the speed is the same bit for bit.
@@ -242,6 +349,8 @@ private:
         }
         C v_accel{v + accel * dt};
         v_accel.d[1] = R(1.0);
+        const C zero{R{}};
+        v_safe = follow_candidate<P>(v_safe, v, v_lead, gap, dt);
         C v_limit{R{} + max_speed};
         C v_brake{v - decel * dt};
         v_brake.d[1] = R(1.0);
@@ -253,7 +362,6 @@ private:
             v_brake.d[b_] = R(-dt);
             v_emergency.d[be_] = R(-dt);
         }
-        const C zero{R{}};
 
         const C v_pos = pick_min(pick_min(v_limit, v_accel), v_safe);
         const C v_min = pick_min(pick_max(zero, v_brake), pick_max(v_pos, pick_max(zero, v_emergency)));
@@ -269,6 +377,7 @@ private:
             if constexpr (P > 0) dawdled.d[sigma_] = dawdled.d[sigma_] - dt * r * m.value;
             result = pick_max(v_min, pick_max(zero, dawdled));
         }
+        if (value_of(result.value) < standstill_speed * dt) result = zero;  // SUMO's snap to a standstill
         if constexpr (P > 0) result.d[l_] = -result.d[0];  // the gap is spacing − l
         return result;
     }
@@ -340,6 +449,13 @@ public:
     template <class S>
     promote_t<S, T> safe_speed(const S& gap, const S& v_lead, double dt) const {
         return kernel<true>().safe_speed(gap, v_lead, dt).value;
+    }
+
+    /// SUMO's follow speed (m/s): `safe_speed`, the case closer than s0 and the emergency
+    /// refinement (file comment), for own speed v, gap s (m), leader speed v_l (m/s), step dt (s).
+    template <class S>
+    promote_t<S, T> follow_speed(const S& v, const S& v_lead, const S& gap, double dt) const {
+        return kernel<true>().follow_speed(v, v_lead, gap, dt);
     }
 
 private:
