@@ -5,8 +5,8 @@
 //
 // SCENARIO holds `key = value` lines (# starts a comment): the road, the model and its
 // parameters (or a preset), the integrator (explicit Euler, or SUMO's semi-implicit update with
-// SUMO's IDM), dt, the number of steps, the seed and the initial state (a CSV `id,x,v` or an
-// evenly spaced start). The trace has one row per vehicle and step, `t,id,x,v,a`, with every
+// SUMO's IDM; for SUMO's Krauss, a map model, the map step x' = x + v' dt), dt, the number of
+// steps, the seed and the initial state (a CSV `id,x,v` or an evenly spaced start). The trace has one row per vehicle and step, `t,id,x,v,a`, with every
 // number printed with %.17g (exact round trip); `a` is the acceleration realised over the step
 // that ends at t, (v(t) − v(t − dt))/dt, as in SUMO's FCD output (0 at t = 0).
 //
@@ -38,8 +38,10 @@
 #include <traad/core/errors.hpp>
 #include <traad/core/state.hpp>
 #include <traad/integrators/explicit_euler.hpp>
+#include <traad/integrators/map_step.hpp>
 #include <traad/integrators/sumo_euler.hpp>
 #include <traad/models/idm.hpp>
+#include <traad/models/krauss.hpp>
 #include <traad/models/sumo_idm.hpp>
 #include <traad/road/figure_eight.hpp>
 #include <traad/road/open_lane.hpp>
@@ -91,7 +93,7 @@ const std::set<std::string>& known_keys() {
         "delta",         "min_gap",         "vehicle_length", "floor_interaction",     "integrator",
         "dt",            "steps",           "seed",          "stepping",               "emergency_deceleration",
         "max_speed",     "output",          "initial",       "vehicles",               "initial_speed",
-        "position_noise"};
+        "position_noise", "sigma"};
     return keys;
 }
 
@@ -191,6 +193,7 @@ private:
         if (rule == "a finite number >= 0") return v >= 0.0;
         if (rule == "a finite number >= 1") return v >= 1.0;
         if (rule == "a finite number >= 0.001") return v >= 0.001;
+        if (rule == "a number in [0, 1]") return v >= 0.0 && v <= 1.0;
         return true;
     }
     static std::string join(const std::vector<std::string>& words) {
@@ -354,22 +357,36 @@ void run(const Model& model, const Road& road, const Integrator& integrator, tra
 // ---------------------------------------------------------------------------------------------
 
 struct Scenario {
-    std::string road, integrator, output;
+    std::string road, model, integrator, output;
     traad::IdmParameters<> idm;
     traad::SumoIdmParameters<> sumo;
+    traad::KraussParameters<> krauss;
     double dt;
     std::size_t steps;
     unsigned long long seed;
 };
 
-Scenario read_scenario(const ScenarioFile& f) {
-    Scenario s;
-    s.road = f.word("road", {"lane", "ring", "figure_eight"}, "");
-    f.word("model", {"idm"}, "idm");
-    s.integrator = f.word("integrator", {"euler", "sumo"}, "euler");
-    s.output = f.word("output", {"trace", "summary"}, "trace");
-    const std::string preset = f.word("preset", {"flow", "sumo", "treiber2000"}, "flow");
+// SUMO's Krauss (model = krauss): the SUMO passenger type, every value overridable. It is a
+// map model, so its update is the map step x' = x + v' dt (integrator = map, or sumo: the same).
+void read_krauss(const ScenarioFile& f, Scenario& s) {
+    f.word("preset", {"sumo"}, "sumo");
+    for (const char* key : {"desired_speed", "delta", "floor_interaction", "stepping"})
+        f.forbid(key, "only with model = idm (Krauss's speed limit is max_speed)");
+    auto& k = s.krauss;
+    k.max_acceleration = f.number("max_acceleration", k.max_acceleration, kPositive);
+    k.deceleration = f.number("comfortable_deceleration", k.deceleration, kPositive);
+    k.emergency_deceleration = f.number("emergency_deceleration", k.emergency_deceleration, kPositive);
+    k.sigma = f.number("sigma", k.sigma, "a number in [0, 1]");
+    k.tau = f.number("time_headway", k.tau, kPositive);
+    k.min_gap = f.number("min_gap", k.min_gap, kNonNegative);
+    k.length = f.number("vehicle_length", k.length, kPositive);
+    k.max_speed = f.number("max_speed", k.max_speed, kPositive);
+    const traad::Krauss<> check{k};  // b_e >= b: InvalidArgument naming the field
+}
 
+void read_idm(const ScenarioFile& f, Scenario& s) {
+    f.forbid("sigma", "only with model = krauss");
+    const std::string preset = f.word("preset", {"flow", "sumo", "treiber2000"}, "flow");
     if (preset == "sumo") s.sumo = traad::SumoIdmParameters<>::sumo_passenger();
     if (preset == "treiber2000") s.sumo.idm = traad::IdmParameters<>::treiber_2000();
     auto& p = s.sumo.idm;
@@ -391,9 +408,24 @@ Scenario read_scenario(const ScenarioFile& f) {
         p.floor_interaction = f.flag("floor_interaction", false);
     }
     s.idm = p;
+}
+
+Scenario read_scenario(const ScenarioFile& f) {
+    Scenario s;
+    s.road = f.word("road", {"lane", "ring", "figure_eight"}, "");
+    s.model = f.word("model", {"idm", "krauss"}, "idm");
+    s.output = f.word("output", {"trace", "summary"}, "trace");
+    if (s.model == "krauss") {
+        s.integrator = f.word("integrator", {"map", "sumo"}, "map");
+        read_krauss(f, s);
+    } else {
+        s.integrator = f.word("integrator", {"euler", "sumo"}, "euler");
+        read_idm(f, s);
+    }
     s.dt = f.number("dt", std::nullopt, kPositive);
     s.steps = static_cast<std::size_t>(f.count("steps", std::nullopt));
     s.seed = f.count("seed", 1);
+    s.krauss.seed = s.seed;
     if (s.road != "ring") f.forbid("length", "only with road = ring (a figure_eight has radius and crossing_length)");
     if (s.road != "figure_eight")
         for (const char* key : {"radius", "crossing_length"}) f.forbid(key, "only with road = figure_eight");
@@ -455,7 +487,9 @@ void run_on(const ScenarioFile& f, const Scenario& sc, const Road& road, const s
     RunSettings settings{sc.steps, sc.output == "trace", {}, output};
     auto initial = initial_state(f, sc, road, cli_initial, settings.ids);
     try {
-        if (sc.integrator == "sumo") {
+        if (sc.model == "krauss") {
+            run(traad::Krauss<>{sc.krauss}, road, traad::MapStep{sc.dt}, std::move(initial), settings);
+        } else if (sc.integrator == "sumo") {
             const traad::SumoIdm<> model{sc.sumo};
             model.check_speeds(initial, "initial state");
             run(model, road, traad::SumoEuler{sc.dt}, std::move(initial), settings);
@@ -509,7 +543,7 @@ int main(int argc, char** argv) {
         if (sc.road == "figure_eight") {
             fe.radius = file.number("radius", fe.radius, kPositive);
             fe.crossing_length = file.number("crossing_length", fe.crossing_length, kNonNegative);
-            fe.vehicle_length = sc.idm.length;
+            fe.vehicle_length = sc.model == "krauss" ? sc.krauss.length : sc.idm.length;
         }
         const double ring_length = sc.road == "ring" ? file.number("length", std::nullopt, kPositive) : 0.0;
         if (sc.road == "lane") run_on(file, sc, traad::OpenLane{}, initial, output);

@@ -1,6 +1,10 @@
-# Agreement with SUMO (label sumo): sumo_ring.py builds a single-lane IDM ring in SUMO 1.15 and
-# the same ring in traad-sim (integrator = sumo), runs both from the same initial state and
-# requires every position and speed to agree within 1e-5 m and 1e-5 m/s over 3000 steps.
+# Agreement with SUMO (label sumo): sumo_ring.py builds a single-lane ring in SUMO 1.15 and the
+# same ring in traad-sim, with SUMO's IDM (integrator = sumo) or SUMO's Krauss (model = krauss),
+# runs both from the same initial state and requires every position and speed to agree within
+# 1e-5 m and 1e-5 m/s over 3000 steps. Krauss with sigma = 0.5 draws different random numbers
+# in the two simulators, so that case compares distributions: over 10 seeds each, the
+# time-averaged mean and standard deviation of the speeds (t >= 100 s) must agree within 1 %
+# (measured: about 0.004 % and 0.4 %, the replicas' standard errors about 0.002 % and 0.1 %).
 # Without `sumo` the script exits 77 and CTest reports the tests as skipped
 # (`make test-sumo` installs SUMO and runs them).
 find_package(Python3 COMPONENTS Interpreter QUIET)
@@ -14,7 +18,11 @@ set(_cases
   "idm_k1|--stepping^0.25"
   "idm_k4|--stepping^0.025"
   "idm_k1_moving|--stepping^0.25^--speed^8"
-  "idm_k4_dense_moving|--stepping^0.025^--vehicles^30^--length^300^--edges^12^--speed^6")
+  "idm_k4_dense_moving|--stepping^0.025^--vehicles^30^--length^300^--edges^12^--speed^6"
+  "krauss|--model^krauss"
+  "krauss_moving|--model^krauss^--speed^8"
+  "krauss_dense_moving|--model^krauss^--vehicles^36^--length^260^--edges^12^--speed^6"
+  "krauss_sigma05_distribution|--model^krauss^--sigma^0.5^--replicas^10^--warmup^100^--relative-tolerance^0.01")
 foreach(_case IN LISTS _cases)
   string(REPLACE "|" ";" _fields "${_case}")
   list(GET _fields 0 _name)

@@ -1,19 +1,27 @@
 #!/usr/bin/env python3
-"""The same single-lane IDM ring in SUMO and in traad (traad-sim, integrator = sumo), from the
-same initial state; compares every vehicle's position and speed at every step.
+"""The same single-lane ring in SUMO and in traad (traad-sim), from the same initial state, with
+SUMO's IDM (traad-sim integrator = sumo) or SUMO's Krauss (model = krauss, the map step).
+With σ = 0 it compares every vehicle's position and speed at every step; with Krauss σ > 0
+(`--sigma S --replicas R`) the two simulators draw different random numbers, so it compares the
+distribution of speeds instead: over R seeds each, the time-averaged mean and standard deviation
+of the vehicles' speeds after a warm-up.
 
 Usage:
-  sumo_ring.py --traad-sim PATH [--stepping S] [--steps N] [--vehicles N] [--length M]
-               [--edges E] [--speed V] [--tolerance T] [--work DIR] [--json FILE] [--series FILE]
+  sumo_ring.py --traad-sim PATH [--model idm|krauss] [--stepping S] [--steps N] [--vehicles N]
+               [--length M] [--edges E] [--speed V] [--tolerance T] [--work DIR] [--json FILE]
+               [--series FILE]
+  sumo_ring.py --traad-sim PATH --model krauss --sigma S [--replicas R] [--warmup SECONDS]
+               [--relative-tolerance F] ...
 
 Exit status: 0 agreement within the tolerance, 1 disagreement or a failed run, 77 when `sumo`
 or `netconvert` is not installed (CTest's SKIP_RETURN_CODE; `make test-sumo` installs them).
 
 The SUMO scenario is generated here: a ring of E straight-drawn edges of equal declared length
 (nodes on a circle, `--no-internal-links`, so vehicles pass from edge to edge with no junction
-lane), one vehicle type with carFollowModel="IDM" and FLOW's parameters (speedFactor 1,
-speedDev 0), every vehicle departing at t = 0 with its position and speed given (insertionChecks="none",
-so a moving start is inserted as given) and a route of enough laps;
+lane), one vehicle type (carFollowModel="IDM" with FLOW's parameters, or carFollowModel="Krauss"
+with SUMO's passenger-car values; speedFactor 1, speedDev 0, the lane speed equal to the
+model's speed limit), every vehicle departing at t = 0 with its position and speed given
+(insertionChecks="none", so a moving start is inserted as given) and a route of enough laps;
 `sumo --step-length dt --precision 8 --fcd-output`. netconvert rounds lane lengths to 1e-2 m;
 the ring traad simulates is the sum of the lane lengths it wrote. Positions are rebuilt from
 FCD's lane and lane position as unwrapped arc length, traad's convention.
@@ -32,6 +40,42 @@ SKIP = 77
 
 # FLOW's IDM, in SUMO's vType vocabulary and in traad-sim's.
 PARAMS = dict(v0=30.0, T=1.0, a=1.0, b=1.5, delta=4.0, s0=2.0, l=5.0, be=9.0, vmax=55.55)
+# SUMO 1.15's passenger car with its default Krauss (lane speed = vmax = 50 km/h); b_e > b, so
+# SUMO's emergency-braking branch of the safe speed is exercised.
+KRAUSS = dict(a=2.6, b=4.5, be=9.0, tau=1.0, s0=2.5, l=5.0, vmax=13.89)
+
+
+def lane_speed(model):
+    return PARAMS["v0"] if model == "idm" else KRAUSS["vmax"]
+
+
+def vtype_xml(model, stepping, sigma):
+    if model == "idm":
+        p = PARAMS
+        return (f'  <vType id="car" carFollowModel="IDM" accel="{p["a"]}" decel="{p["b"]}" '
+                f'emergencyDecel="{p["be"]}" apparentDecel="{p["be"]}" tau="{p["T"]}" minGap="{p["s0"]}" '
+                f'length="{p["l"]}" maxSpeed="{p["vmax"]}" delta="{p["delta"]}" stepping="{stepping!r}" '
+                f'speedFactor="1" speedDev="0" sigma="0"/>')
+    k = KRAUSS
+    return (f'  <vType id="car" carFollowModel="Krauss" accel="{k["a"]}" decel="{k["b"]}" '
+            f'emergencyDecel="{k["be"]}" apparentDecel="{k["b"]}" tau="{k["tau"]}" minGap="{k["s0"]}" '
+            f'length="{k["l"]}" maxSpeed="{k["vmax"]}" sigma="{sigma!r}" speedFactor="1" speedDev="0"/>')
+
+
+def traad_model_lines(model, stepping, sigma):
+    """The model's lines of the traad-sim scenario: the same parameters as the vType."""
+    if model == "idm":
+        p = PARAMS
+        keys = [("model", "idm"), ("desired_speed", p["v0"]), ("time_headway", p["T"]), ("max_acceleration", p["a"]),
+                ("comfortable_deceleration", p["b"]), ("delta", p["delta"]), ("min_gap", p["s0"]),
+                ("vehicle_length", p["l"]), ("integrator", "sumo"), ("stepping", stepping),
+                ("emergency_deceleration", p["be"]), ("max_speed", p["vmax"])]
+    else:
+        k = KRAUSS
+        keys = [("model", "krauss"), ("max_acceleration", k["a"]), ("comfortable_deceleration", k["b"]),
+                ("emergency_deceleration", k["be"]), ("time_headway", k["tau"]), ("min_gap", k["s0"]),
+                ("vehicle_length", k["l"]), ("max_speed", k["vmax"]), ("sigma", sigma), ("integrator", "map")]
+    return "".join(f"{key} = {value if isinstance(value, str) else repr(value)}\n" for key, value in keys)
 
 
 def initial_state(n, length, speed):
@@ -71,19 +115,14 @@ def write_net(work, length, edges, v0):
     return [lanes[f"e{k}_0"] for k in range(edges)]
 
 
-def write_scenario(work, state, offsets, dt, steps, stepping, laps):
+def write_scenario(work, state, offsets, dt, steps, vtype, laps):
     """Routes (one vType, every vehicle departing at t = 0) and the sumocfg."""
-    p = PARAMS
     edges = len(offsets)
-    routes = ['<routes>',
-              f'  <vType id="idm" carFollowModel="IDM" accel="{p["a"]}" decel="{p["b"]}" '
-              f'emergencyDecel="{p["be"]}" apparentDecel="{p["be"]}" tau="{p["T"]}" minGap="{p["s0"]}" '
-              f'length="{p["l"]}" maxSpeed="{p["vmax"]}" delta="{p["delta"]}" stepping="{stepping!r}" '
-              f'speedFactor="1" speedDev="0" sigma="0"/>']
+    routes = ['<routes>', vtype]
     for vid, x, v in state:
         k = max(j for j in range(edges) if offsets[j] <= x)
         route = " ".join(f"e{(k + j) % edges}" for j in range(edges * laps))
-        routes.append(f'  <vehicle id="{vid}" type="idm" depart="0" departLane="0" departPos="{x - offsets[k]!r}" '
+        routes.append(f'  <vehicle id="{vid}" type="car" depart="0" departLane="0" departPos="{x - offsets[k]!r}" '
                       f'departSpeed="{v!r}" insertionChecks="none"><route edges="{route}"/></vehicle>')
     routes.append("</routes>")
     (work / "ring.rou.xml").write_text("\n".join(routes) + "\n")
@@ -142,39 +181,29 @@ def read_traad(path):
     return traces
 
 
-def run_case(traad_sim, work, stepping=0.25, steps=3000, vehicles=22, length=260.0, edges=4, speed=0.0, dt=0.1):
-    """Runs both simulators; returns the comparison (dict) and the per-step maxima (list)."""
+def simulate(traad_sim, work, model="idm", stepping=0.25, steps=3000, vehicles=22, length=260.0, edges=4,
+             speed=0.0, dt=0.1, sigma=0.0, seed=1):
+    """Runs both simulators on one ring; returns their traces {t: {id: (x, v)}} (traad's, SUMO's),
+    the sorted times, SUMO's ring length, its version line and its warnings."""
     work = pathlib.Path(work).resolve()
     work.mkdir(parents=True, exist_ok=True)
     traad_sim = str(pathlib.Path(traad_sim).resolve())  # the runs happen inside `work`
-    lanes = write_net(work, length, edges, PARAMS["v0"])
+    lanes = write_net(work, length, edges, lane_speed(model))
     offsets = [sum(lanes[:k]) for k in range(edges)]
     length = sum(lanes)  # SUMO's ring, as netconvert rounded it
     state = initial_state(vehicles, length, speed)
-    laps = int(steps * dt * PARAMS["v0"] / length) + 2
-    write_scenario(work, state, offsets, dt, steps, stepping, laps)
-    sumo = run([shutil.which("sumo"), "-c", "ring.sumocfg"], work)
+    laps = int(steps * dt * lane_speed(model) / length) + 2
+    write_scenario(work, state, offsets, dt, steps, vtype_xml(model, stepping, sigma), laps)
+    sumo = run([shutil.which("sumo"), "-c", "ring.sumocfg", "--seed", str(seed)], work)
     version = run([shutil.which("sumo"), "--version"], work).stdout.splitlines()[0]
 
-    p = PARAMS
     (work / "initial.csv").write_text("id,x,v\n" + "".join(f"{vid},{x!r},{v!r}\n" for vid, x, v in state))
     (work / "ring.txt").write_text(f"""# generated by tests/sumo/sumo_ring.py: the SUMO ring in traad
 road = ring
 length = {length!r}
-model = idm
-desired_speed = {p["v0"]!r}
-time_headway = {p["T"]!r}
-max_acceleration = {p["a"]!r}
-comfortable_deceleration = {p["b"]!r}
-delta = {p["delta"]!r}
-min_gap = {p["s0"]!r}
-vehicle_length = {p["l"]!r}
-integrator = sumo
-stepping = {stepping!r}
-emergency_deceleration = {p["be"]!r}
-max_speed = {p["vmax"]!r}
-dt = {dt!r}
+{traad_model_lines(model, stepping, sigma)}dt = {dt!r}
 steps = {steps}
+seed = {seed}
 initial = initial.csv
 """)
     run([traad_sim, str(work / "ring.txt"), "-o", str(work / "traad.csv")], work)
@@ -184,14 +213,25 @@ initial = initial.csv
     times = sorted(ours)
     if len(times) != steps + 1 or sorted(theirs) != times:
         raise RuntimeError(f"time grids differ: traad {len(times)} states, SUMO {len(theirs)}")
+    for t in times:
+        if set(ours[t]) != set(theirs[t]):
+            raise RuntimeError(f"t = {t}: vehicles differ (SUMO inserted or removed some): "
+                               f"{sorted(set(ours[t]) ^ set(theirs[t]))}")
+    warnings = [line for line in sumo.stderr.splitlines() if "Warning" in line or "Error" in line]
+    return ours, theirs, times, length, version, warnings
+
+
+def run_case(traad_sim, work, model="idm", stepping=0.25, steps=3000, vehicles=22, length=260.0, edges=4,
+             speed=0.0, dt=0.1):
+    """Trace agreement (σ = 0): returns the comparison (dict) and the per-step maxima (list)."""
+    ours, theirs, times, length, version, warnings = simulate(traad_sim, work, model, stepping, steps, vehicles,
+                                                              length, edges, speed, dt)
     series = []
     stopped = sum(1 for t in times[1:] for vid in theirs[t] if theirs[t][vid][1] == 0.0)
     sq_x = sq_v = 0.0
     count = 0
     for t in times:
         a, b = ours[t], theirs[t]
-        if set(a) != set(b):
-            raise RuntimeError(f"t = {t}: vehicles differ (SUMO inserted or removed some): {sorted(set(a) ^ set(b))}")
         dx = [abs(a[vid][0] - b[vid][0]) for vid in a]
         dv = [abs(a[vid][1] - b[vid][1]) for vid in a]
         sq_x += sum(d * d for d in dx)
@@ -199,9 +239,9 @@ initial = initial.csv
         count += len(dx)
         mean_v = sum(b[vid][1] for vid in b) / len(b)
         series.append((t, max(dx), max(dv), mean_v, min(b[vid][1] for vid in b), max(b[vid][1] for vid in b)))
-    warnings = [line for line in sumo.stderr.splitlines() if "Warning" in line or "Error" in line]
     result = {
         "sumo_version": version,
+        "model": model,
         "stepping": stepping,
         "substeps": max(1, int(dt / stepping + 0.5)),
         "vehicles": vehicles, "length": length, "edges": edges, "initial_speed": speed, "dt": dt, "steps": steps,
@@ -216,28 +256,97 @@ initial = initial.csv
     return result, series
 
 
+def speed_moments(trace, times):
+    """Per time: the mean and the (population) standard deviation of the vehicles' speeds."""
+    out = []
+    for t in times:
+        v = [xv[1] for xv in trace[t].values()]
+        m = sum(v) / len(v)
+        out.append((m, math.sqrt(sum((u - m) ** 2 for u in v) / len(v))))
+    return out
+
+
+def mean_and_se(values):
+    m = sum(values) / len(values)
+    if len(values) < 2:
+        return m, float("nan")
+    var = sum((u - m) ** 2 for u in values) / (len(values) - 1)
+    return m, math.sqrt(var / len(values))
+
+
+def run_distribution(traad_sim, work, sigma, replicas=10, warmup=100.0, steps=3000, vehicles=22, length=260.0,
+                     edges=4, speed=0.0, dt=0.1):
+    """Krauss with σ > 0 in distribution: R runs of each simulator (seeds 1 … R; the two draw
+    different random numbers), each reduced to the time average, over warmup <= t <= steps·dt, of
+    the mean and of the standard deviation of the vehicles' speeds. Returns the comparison (dict)
+    and per time the replica-averaged mean and standard deviation (traad's, SUMO's)."""
+    per_run = {"traad": [], "sumo": []}
+    curves = None
+    version = None
+    for r in range(1, replicas + 1):
+        ours, theirs, times, ring, version, _ = simulate(traad_sim, pathlib.Path(work) / f"seed{r}", "krauss", 0.25,
+                                                         steps, vehicles, length, edges, speed, dt, sigma, r)
+        late = [k for k, t in enumerate(times) if t >= warmup - 1e-9]
+        for name, trace in (("traad", ours), ("sumo", theirs)):
+            moments = speed_moments(trace, times)
+            per_run[name].append((sum(moments[k][0] for k in late) / len(late),
+                                  sum(moments[k][1] for k in late) / len(late)))
+            if curves is None:
+                curves = {"t": times, "traad": [[0.0, 0.0] for _ in times], "sumo": [[0.0, 0.0] for _ in times]}
+            for k, (m, sd) in enumerate(moments):
+                curves[name][k][0] += m / replicas
+                curves[name][k][1] += sd / replicas
+    result = {"sumo_version": version, "model": "krauss", "sigma": sigma, "replicas": replicas, "warmup": warmup,
+              "vehicles": vehicles, "length": ring, "edges": edges, "initial_speed": speed, "dt": dt,
+              "steps": steps}
+    for name in ("traad", "sumo"):
+        for j, what in ((0, "mean_speed"), (1, "speed_std")):
+            m, se = mean_and_se([run[j] for run in per_run[name]])
+            result[f"{name}_{what}"] = m
+            result[f"{name}_{what}_se"] = se
+            result[f"{name}_{what}_runs"] = [run[j] for run in per_run[name]]
+    for what in ("mean_speed", "speed_std"):
+        result[f"rel_diff_{what}"] = abs(result[f"traad_{what}"] - result[f"sumo_{what}"]) / result[f"sumo_{what}"]
+    series = [(t, *curves["traad"][k], *curves["sumo"][k]) for k, t in enumerate(curves["t"])]
+    return result, series
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--traad-sim", required=True)
-    ap.add_argument("--stepping", type=float, default=0.25)
+    ap.add_argument("--model", choices=("idm", "krauss"), default="idm")
+    ap.add_argument("--stepping", type=float, default=0.25, help="SUMO's IDM sub-step (s); IDM only")
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--vehicles", type=int, default=22)
     ap.add_argument("--length", type=float, default=260.0)
     ap.add_argument("--edges", type=int, default=4)
     ap.add_argument("--speed", type=float, default=0.0, help="initial speed (m/s), nudged per vehicle")
-    ap.add_argument("--tolerance", type=float, default=1e-5)
+    ap.add_argument("--tolerance", type=float, default=1e-5, help="trace agreement, m and m/s (sigma = 0)")
+    ap.add_argument("--sigma", type=float, default=0.0, help="Krauss dawdling; > 0 compares distributions")
+    ap.add_argument("--replicas", type=int, default=10, help="seeds per simulator (sigma > 0)")
+    ap.add_argument("--warmup", type=float, default=100.0, help="seconds left out of the averages (sigma > 0)")
+    ap.add_argument("--relative-tolerance", type=float, default=0.05,
+                    help="allowed |traad - SUMO| / SUMO of the mean speed and of the speed spread (sigma > 0)")
     ap.add_argument("--work", default="sumo_ring_work")
     ap.add_argument("--json")
     ap.add_argument("--series")
     args = ap.parse_args()
+    if args.sigma > 0.0 and args.model != "krauss":
+        ap.error("--sigma > 0 is for --model krauss (SUMO's IDM here has no dawdling)")
     missing = [tool for tool in ("sumo", "netconvert") if shutil.which(tool) is None]
     if missing:
         print(f"SKIP: {' and '.join(missing)} not found; install SUMO with `scripts/install-deps.sh --sumo` "
               f"(or `make test-sumo`)")
         return SKIP
     try:
-        result, series = run_case(args.traad_sim, args.work, args.stepping, args.steps, args.vehicles,
-                                  args.length, args.edges, args.speed)
+        if args.sigma > 0.0:
+            result, series = run_distribution(args.traad_sim, args.work, args.sigma, args.replicas, args.warmup,
+                                              args.steps, args.vehicles, args.length, args.edges, args.speed)
+            header = "t,traad_mean_v,traad_std_v,sumo_mean_v,sumo_std_v"
+        else:
+            result, series = run_case(args.traad_sim, args.work, args.model, args.stepping, args.steps,
+                                      args.vehicles, args.length, args.edges, args.speed)
+            header = "t,max_abs_dx,max_abs_dv,mean_v,min_v,max_v"
     except RuntimeError as e:
         print(f"FAILED: {e}")
         return 1
@@ -246,12 +355,21 @@ def main() -> int:
         pathlib.Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     if args.series:
         with open(args.series, "w") as f:
-            f.write("t,max_abs_dx,max_abs_dv,mean_v,min_v,max_v\n")
+            f.write(header + "\n")
             for row in series:
                 f.write(",".join(repr(x) for x in row) + "\n")
+    if args.sigma > 0.0:
+        tol = args.relative_tolerance
+        ok = result["rel_diff_mean_speed"] <= tol and result["rel_diff_speed_std"] <= tol
+        print(("AGREE" if ok else "DISAGREE") + f" in distribution within {tol:g} (relative), sigma = {args.sigma:g}, "
+              f"{args.replicas} seeds each: mean speed traad {result['traad_mean_speed']:.4f} vs SUMO "
+              f"{result['sumo_mean_speed']:.4f} m/s, spread {result['traad_speed_std']:.4f} vs "
+              f"{result['sumo_speed_std']:.4f} m/s")
+        return 0 if ok else 1
     ok = result["max_abs_dx"] <= args.tolerance and result["max_abs_dv"] <= args.tolerance
+    what = f"K = {result['substeps']}" if args.model == "idm" else "Krauss, sigma = 0"
     print(("AGREE" if ok else "DISAGREE") + f" within {args.tolerance:g} m and m/s over {args.steps} steps "
-          f"(K = {result['substeps']}): max |dx| = {result['max_abs_dx']:.3g} m, max |dv| = {result['max_abs_dv']:.3g} m/s")
+          f"({what}): max |dx| = {result['max_abs_dx']:.3g} m, max |dv| = {result['max_abs_dv']:.3g} m/s")
     return 0 if ok else 1
 
 

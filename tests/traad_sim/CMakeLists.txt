@@ -1,7 +1,8 @@
 # CTest runs traad-sim (tools/traad_sim.cpp) on the scenarios here (label traad_sim):
 #   good/*.txt  must run, and check_good.py recomputes their traces independently;
 #   bad/*       must fail with status 1 (2 for a bad command line) and an error that names
-#               the file, the line and the field.
+#               the file, the line and the field. good/ring_krauss.txt must run (its agreement
+#               with SUMO itself is tests/sumo/'s).
 set(_exe "$<TARGET_FILE:traad-sim>")
 set(_good "${CMAKE_CURRENT_SOURCE_DIR}/good")
 set(_bad "${CMAKE_CURRENT_SOURCE_DIR}/bad")
@@ -38,6 +39,11 @@ set(_cases
   "csv_overlap|${_bad}/uses_csv.txt^-i^${_bad}/csv_overlap.csv|1|gap of vehicle 1 .* = -2, expected > 0"
   "missing_csv|${_bad}/uses_csv.txt^-i^${_bad}/no_such.csv|1|no_such.csv: cannot open the initial state"
   "sumo_faster_than_v0|${_bad}/sumo_v0_10.txt|1|v\\[1\\] = 12, expected <= desired_speed \\(v0\\) 10"
+  "sigma_with_idm|${_bad}/sigma_with_idm.txt|1|sigma_with_idm.txt:4: sigma: only with model = krauss"
+  "delta_with_krauss|${_bad}/delta_with_krauss.txt|1|delta_with_krauss.txt:4: delta: only with model = idm"
+  "krauss_euler|${_bad}/krauss_euler.txt|1|krauss_euler.txt:4: integrator = 'euler': expected one of map, sumo"
+  "krauss_sigma|${_bad}/krauss_sigma.txt|1|krauss_sigma.txt:4: sigma = '1.5': expected a number in \\[0, 1\\]"
+  "krauss_runs|${_good}/ring_krauss.txt^-o^${CMAKE_CURRENT_BINARY_DIR}/ring_krauss.csv|0|^$"
   "no_scenario||2|no scenario file"
   "unknown_option|${_bad}/uses_csv.txt^--fast|2|unknown option --fast")
 foreach(_case IN LISTS _cases)
