@@ -21,7 +21,8 @@ set(_cases
   "idm_k4_dense_moving|--stepping^0.025^--vehicles^30^--length^300^--edges^12^--speed^6"
   "krauss|--model^krauss"
   "krauss_moving|--model^krauss^--speed^8"
-  "krauss_dense_moving|--model^krauss^--vehicles^36^--length^260^--edges^12^--speed^6"
+  "krauss_dense_moving|--model^krauss^--vehicles^33^--length^260^--edges^12^--speed^6"
+  "krauss_jammed|--model^krauss^--vehicles^36^--length^260^--edges^12^--speed^6"
   "krauss_sigma05_distribution|--model^krauss^--sigma^0.5^--replicas^10^--warmup^100^--relative-tolerance^0.01")
 foreach(_case IN LISTS _cases)
   string(REPLACE "|" ";" _fields "${_case}")
