@@ -4,6 +4,8 @@
 //
 //   euler  the paper's explicit Euler with traad's IDM (Idm + ExplicitEuler)
 //   sumo   SUMO 1.15's IDM and update, operation for operation (SumoIdm + SumoEuler, K = 1)
+//   krauss SUMO 1.15's Krauss with σ = 0 and its passenger-car values (Krauss + MapStep), the
+//          model tests/sumo/ checks against SUMO's trace
 //
 // Each iteration is one step of the running simulation, in place, buffers reused. The counter
 // "items_per_second" is vehicle-steps per second on one core.
@@ -15,8 +17,10 @@
 #include <cstdint>
 
 #include <traad/integrators/explicit_euler.hpp>
+#include <traad/integrators/map_step.hpp>
 #include <traad/integrators/sumo_euler.hpp>
 #include <traad/models/idm.hpp>
+#include <traad/models/krauss.hpp>
 #include <traad/models/sumo_idm.hpp>
 #include <traad/road/ring_road.hpp>
 #include <traad/sim/step.hpp>
@@ -64,9 +68,14 @@ void euler(benchmark::State& state) {
 
 void sumo(benchmark::State& state) { run(state, traad::SumoIdm<>{}, traad::SumoEuler{0.1}); }
 
+void krauss(benchmark::State& state) {
+    run(state, traad::Krauss<>{traad::KraussParameters<>::deterministic()}, traad::MapStep{0.1});
+}
+
 }  // namespace
 
 BENCHMARK(euler)->Arg(22)->Arg(1000)->Arg(100000);
 BENCHMARK(sumo)->Arg(22)->Arg(1000)->Arg(100000);
+BENCHMARK(krauss)->Arg(22)->Arg(1000)->Arg(100000);
 
 BENCHMARK_MAIN();
