@@ -1,10 +1,13 @@
 # traad — thin front door over CMake + Ninja.
 #
-#   make demo            deps, Release build, run the ring_waves example from the repo root (-> out/)
+#   make demo            deps, Release build, run the ring_waves example from the repo root (-> out/),
+#                        then about a minute of DiffPPO on the ring (speed spread before and after)
 #   make test            deps, Release (-O2, assertions on) build of everything, ctest
 #   make test-sanitize   deps, Debug -O1 build with ASan + UBSan, ctest
 #   make test-sumo       deps + SUMO 1.15, Release build, the SUMO agreement tests (ctest -L sumo)
 #   make validation      as test-sumo, then regenerate docs/validation.md and its figure
+#   make reproduce-rl    deps, Release build, the phase-1 sweep of docs/reproduction.md (PPO/TRPO vs
+#                        DiffPPO/DiffTRPO, 10 seeds, JOBS at a time) -> out/rl/, its figure and tables
 #   make bench           deps (+ python3-torch), Release -march=native build of bench/, then
 #                        bench/run.sh <build dir>: JSON in bench/results/, docs/benchmarks.md and
 #                        docs/img/ regenerated (BENCH_QUICK=1 make bench for a short run)
@@ -27,12 +30,14 @@ CMAKE_ARGS     ?=
 CTEST_ARGS     ?=
 DEMO           ?= ring_waves
 DEMO_ARGS      ?=
+# After the demo: about a minute of DiffPPO on the ring (examples/figure_eight_rl.cpp, docs/reproduction.md).
+DEMO_RL_ARGS   ?= --env ring --reward desired --target 5 --algo ppo --delta 0.1 --steps 100000 --out out/demo_rl
 
 .DEFAULT_GOAL := help
-.PHONY: help deps configure build demo test configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
+.PHONY: help deps configure build demo test reproduce-rl configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
 
 help:
-	@sed -n '3,12p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,15p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -45,13 +50,19 @@ build: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS)
 
 demo: configure
-	$(CMAKE) --build $(BUILD) -j $(JOBS) --target $(DEMO)
+	$(CMAKE) --build $(BUILD) -j $(JOBS) --target $(DEMO) figure_eight_rl
 	mkdir -p out
 	$(abspath $(BUILD))/examples/$(DEMO) $(DEMO_ARGS)
 	@if [ -f examples/plot_$(DEMO).py ]; then /usr/bin/python3 examples/plot_$(DEMO).py; fi
+	@echo "DiffPPO on the ring: one trained vehicle among 21 IDM humans"
+	$(abspath $(BUILD))/examples/figure_eight_rl $(DEMO_RL_ARGS)
 
 test: build
 	$(CTEST) --test-dir $(BUILD) --output-on-failure -j $(JOBS) $(CTEST_ARGS)
+
+reproduce-rl: configure
+	$(CMAKE) --build $(BUILD) -j $(JOBS) --target figure_eight_rl
+	/usr/bin/python3 examples/figure_eight_rl.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS)
 
 test-sumo: build
 	./scripts/install-deps.sh --sumo

@@ -4,6 +4,12 @@
 // baseline (the controlled vehicle driving as its IDM expert).
 //
 //   figure_eight_rl --algo ppo|trpo --delta δ --seed s --steps n --out DIR [--env figure_eight|ring]
+//                   [--gate T] [--reward flow|desired|combined|no_velocity|no_fuel|no_jerk] [--target V] [--normalize]
+//                   [--gamma G] [--lambda L]
+//
+// --gate T turns on the paper's gating (the IDM expert's command is applied whenever it is below
+// T m/s², T = 0: whenever it brakes); --reward picks FLOW's reward of the environment (default) or
+// the paper's R_comb and its ablations; γ and λ default to FLOW's 0.999 and 0.97.
 //
 // writes DIR/<env>_<algo>_d<δ>_s<seed>.curve.csv (the learning curve, rl/progress.hpp),
 // .policy.txt (the trained policy, rl/policy_file.hpp) and .eval.csv (one row of evaluation
@@ -42,8 +48,11 @@ struct Options {
     std::size_t steps = 200'000;
     std::filesystem::path out = "out/rl";
     double gate = std::nan("");  // gating threshold, m/s² (NaN: no gating)
+    std::string reward = "flow";  // flow | desired | combined | no_velocity | no_fuel | no_jerk
+    double target = 5.0;          // --reward desired: FLOW's desired_velocity with this target, m/s
     double gamma = 0.999;  // FLOW's singleagent_figure_eight and singleagent_ring
     double lambda = 0.97;
+    double log_std = 0.0;  // initial log σ of the policy
     bool normalize = false;
     bool smoke = false;
     bool quiet = false;
@@ -52,7 +61,9 @@ struct Options {
 [[noreturn]] void usage(const std::string& problem) {
     std::cerr << "figure_eight_rl: " << problem << "\n"
               << "usage: figure_eight_rl [--env figure_eight|ring] [--algo ppo|trpo] [--delta D] [--seed S]\n"
-              << "                       [--steps N] [--out DIR] [--quiet] [--smoke]\n";
+              << "                       [--steps N] [--out DIR] [--gate T] [--normalize] [--gamma G] [--lambda L]\n"
+              << "                       [--log-std S]\n"
+              << "                       [--reward flow|desired|combined|no_velocity|no_fuel|no_jerk] [--target V] [--quiet] [--smoke]\n";
     std::exit(2);
 }
 
@@ -73,6 +84,9 @@ Options parse(int argc, char** argv) {
             else if (arg == "--out") o.out = value();
             else if (arg == "--gate") o.gate = std::stod(value());
             else if (arg == "--normalize") o.normalize = true;
+            else if (arg == "--log-std") o.log_std = std::stod(value());
+            else if (arg == "--reward") o.reward = value();
+            else if (arg == "--target") o.target = std::stod(value());
             else if (arg == "--gamma") o.gamma = std::stod(value());
             else if (arg == "--lambda") o.lambda = std::stod(value());
             else if (arg == "--quiet") o.quiet = true;
@@ -85,6 +99,10 @@ Options parse(int argc, char** argv) {
     if (o.env != "figure_eight" && o.env != "ring") usage("--env must be figure_eight or ring");
     if (o.algo != "ppo" && o.algo != "trpo") usage("--algo must be ppo or trpo");
     if (!(o.delta >= 0.0)) usage("--delta must be >= 0");
+    if (o.reward != "flow" && o.reward != "desired" && o.reward != "combined" && o.reward != "no_velocity" && o.reward != "no_fuel" &&
+        o.reward != "no_jerk")
+        usage("--reward must be flow, desired, combined, no_velocity, no_fuel or no_jerk");
+    if (!(o.target > 0.0)) usage("--target must be > 0");
     if (o.smoke) o.steps = 4096;
     return o;
 }
@@ -101,7 +119,7 @@ Scenario configure(Scenario sc, std::size_t horizon, double gate, bool idm_only)
 
 template <class Env, class Learner>
 int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& baseline_env) {
-    const std::string stem = o.env + "_" + o.algo + "_d" + std::to_string(o.delta).substr(0, 4) + "_s" +
+    const std::string stem = o.env + (o.reward == "flow" ? "" : "_" + o.reward) + "_" + o.algo + "_d" + std::to_string(o.delta).substr(0, 4) + "_s" +
                              std::to_string(o.seed);
     const std::string label = o.algo + (o.delta > 0.0 ? " diff d=" + std::to_string(o.delta).substr(0, 4) : "") +
                               " seed " + std::to_string(o.seed);
@@ -142,23 +160,30 @@ int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& b
                   learned.episode_return, learned.collision ? 1 : 0, idm.mean_speed, idm.speed_std, idm.mpg,
                   idm.gallons_per_km, idm.episode_return);
     eval << row;
-    std::printf("%s: mean speed %.3f m/s (IDM only %.3f), speed std %.3f (IDM only %.3f), mpg %.2f (IDM only %.2f)%s\n",
-                label.c_str(), learned.mean_speed, idm.mean_speed, learned.speed_std, idm.speed_std, learned.mpg,
-                idm.mpg, learned.collision ? ", collision" : "");
+    std::printf("%s, %zu steps; evaluation over %d episodes (mean of the episodes):\n", label.c_str(),
+                learner.core().env_steps(), episodes);
+    std::printf("  %-28s %12s %14s\n", "", "IDM only", "trained vehicle");
+    std::printf("  %-28s %12.3f %14.3f\n", "mean speed (m/s)", idm.mean_speed, learned.mean_speed);
+    std::printf("  %-28s %12.3f %14.3f  (%+.1f %%)\n", "speed spread, std (m/s)", idm.speed_std, learned.speed_std,
+                100.0 * (learned.speed_std / idm.speed_std - 1.0));
+    std::printf("  %-28s %12.4f %14.4f  (%+.1f %%)\n", "fuel (gallons per vehicle-km)", idm.gallons_per_km,
+                learned.gallons_per_km, 100.0 * (learned.gallons_per_km / idm.gallons_per_km - 1.0));
+    std::printf("  %-28s %12s %14s\n", "collision", idm.collision ? "yes" : "no", learned.collision ? "yes" : "no");
     return 0;
 }
 
-template <class Env, class Scenario>
-int run(const Options& o, const Scenario& scenario, std::size_t horizon) {
-    Env env{configure(scenario, horizon, o.gate, false)};
-    Env eval_env{configure(scenario, horizon, o.gate, false)};
-    Env baseline_env{configure(scenario, horizon, o.gate, true)};
+template <class Env, class Scenario, class Reward>
+int run(const Options& o, const Scenario& scenario, std::size_t horizon, const Reward& reward) {
+    Env env{configure(scenario, horizon, o.gate, false), reward};
+    Env eval_env{configure(scenario, horizon, o.gate, false), reward};
+    Env baseline_env{configure(scenario, horizon, o.gate, true), reward};
     traad::OnPolicySettings common;
     common.total_steps = o.steps;
     common.seed = o.seed;
     common.normalize_observations = o.normalize;
     common.gamma = o.gamma;
     common.gae_lambda = o.lambda;
+    common.initial_log_std = o.log_std;
     common.enhancement.enabled = o.delta > 0.0;
     common.enhancement.delta = o.delta > 0.0 ? o.delta : 0.1;
     if (o.smoke) common.steps_per_update = 1024;
@@ -179,7 +204,23 @@ int run(const Options& o, const Scenario& scenario, std::size_t horizon) {
 int main(int argc, char** argv) {
     const Options o = parse(argc, argv);
     const std::size_t horizon = o.smoke ? 200 : 0;
-    if (o.env == "ring") return run<traad::RingEnv<>>(o, traad::RingScenario{}, horizon);
     using Road = traad::FigureEight;
-    return run<traad::FigureEightEnv<Road>>(o, traad::FigureEightScenario<Road>{Road{}}, horizon);
+    const traad::FigureEightScenario<Road> eight{Road{}};
+    if (o.reward == "flow") {
+        if (o.env == "ring") return run<traad::RingEnv<>>(o, traad::RingScenario{}, horizon, traad::WaveAttenuationReward{});
+        return run<traad::FigureEightEnv<Road>>(o, eight, horizon, traad::DesiredVelocity{});
+    }
+    if (o.reward == "desired") {
+        const traad::DesiredVelocity reward{o.target};
+        if (o.env == "ring") return run<traad::RingEnv<traad::DesiredVelocity>>(o, traad::RingScenario{}, horizon, reward);
+        return run<traad::FigureEightEnv<Road>>(o, eight, horizon, reward);
+    }
+    // The paper's R_comb (α = β = 0.5, λ = 0.1, squared jerk) or one of its ablations.
+    using Combined = traad::CombinedReward<>;
+    const Combined reward = o.reward == "no_velocity" ? Combined::no_velocity()
+                            : o.reward == "no_fuel"   ? Combined::no_fuel()
+                            : o.reward == "no_jerk"   ? Combined::no_jerk()
+                                                      : Combined::paper();
+    if (o.env == "ring") return run<traad::RingEnv<Combined>>(o, traad::RingScenario{}, horizon, reward);
+    return run<traad::FigureEightEnv<Road, Combined>>(o, eight, horizon, reward);
 }

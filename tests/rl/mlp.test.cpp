@@ -120,3 +120,25 @@ TEST_CASE("Mlp rejects bad architectures, parameter vectors and batches") {
     CHECK_THROWS_WITH_AS(net.initial_parameters(rng, std::nan("")), doctest::Contains("hidden_gain"),
                          traad::InvalidArgument);
 }
+
+TEST_CASE("the vectorised tanh is within about one ulp of std::tanh, tiny and huge inputs included") {
+    Eigen::MatrixXd z(1, 12), scratch;
+    z << 0.0, 1e-300, -3e-9, 1e-4, -0.3, 0.5493, 1.0, -2.5, 8.0, 19.0, -40.0, 710.0;
+    const Eigen::MatrixXd x = z;
+    traad::detail::tanh_in_place(z, scratch);
+    for (Eigen::Index k = 0; k < x.cols(); ++k) {
+        CAPTURE(x(0, k));
+        const double exact = std::tanh(x(0, k));
+        CHECK(std::abs(z(0, k) - exact) <= 4e-16 * std::abs(exact));
+    }
+    traad::EnvRandom rng(13);
+    Eigen::MatrixXd wide(8, 500);
+    for (Eigen::Index j = 0; j < wide.cols(); ++j)
+        for (Eigen::Index i = 0; i < wide.rows(); ++i) wide(i, j) = 4.0 * rng.normal();
+    const Eigen::MatrixXd before = wide;
+    traad::detail::tanh_in_place(wide, scratch);
+    double worst = 0.0;
+    for (Eigen::Index k = 0; k < wide.size(); ++k)
+        worst = std::max(worst, std::abs(wide(k) - std::tanh(before(k))) / std::abs(std::tanh(before(k))));
+    CHECK(worst <= 4e-16);
+}

@@ -48,7 +48,20 @@ struct MlpWorkspace {
     Eigen::MatrixXd gradient;                  ///< G_l during `backward`
     Eigen::MatrixXd gradient_next;             ///< G_{l−1} during `backward`
     std::vector<Eigen::MatrixXd> tangents;     ///< ȧ_1 … ȧ_L during `jvp`
+    Eigen::MatrixXd scratch;                   ///< expm1 terms of `tanh_in_place`
 };
+
+namespace detail {
+
+/// z ← tanh z elementwise, as sign(z) · (−m)/(m + 2) with m = expm1(−2|z|): within about one ulp
+/// of std::tanh (the tests check 4·10⁻¹⁶ relative), and vectorised through Eigen's packet exp and
+/// log, where std::tanh is a scalar library call (2.4× slower on a 64 × 2048 batch here).
+inline void tanh_in_place(Eigen::MatrixXd& z, Eigen::MatrixXd& scratch) {
+    scratch = (-2.0 * z.array().abs()).expm1().matrix();
+    z = (z.array().sign() * (-scratch.array() / (scratch.array() + 2.0))).matrix();
+}
+
+}  // namespace detail
 
 /// Architecture and passes of a tanh MLP (file comment).
 class Mlp {
@@ -108,7 +121,7 @@ public:
             Eigen::MatrixXd& z = ws.activations[l + 1];
             z.noalias() = weight(theta.data(), l) * ws.activations[l];
             z.colwise() += bias(theta.data(), l);
-            if (l + 1 < layers) z = z.array().tanh().matrix();
+            if (l + 1 < layers) detail::tanh_in_place(z, ws.scratch);
         }
         return ws.activations[layers];
     }
