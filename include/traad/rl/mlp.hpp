@@ -54,8 +54,8 @@ struct MlpWorkspace {
 namespace detail {
 
 /// z ← tanh z elementwise, as sign(z) · (−m)/(m + 2) with m = expm1(−2|z|): within about one ulp
-/// of std::tanh (the tests check 4·10⁻¹⁶ relative), and vectorised through Eigen's packet exp and
-/// log, where std::tanh is a scalar library call (2.4× slower on a 64 × 2048 batch here).
+/// of std::tanh (the tests check 4·10⁻¹⁶ relative) and 2.4× faster than Eigen's `tanh()` (one
+/// std::tanh call per element) on a 64 × 2048 batch here, the rest of the formula vectorising.
 inline void tanh_in_place(Eigen::MatrixXd& z, Eigen::MatrixXd& scratch) {
     scratch = (-2.0 * z.array().abs()).expm1().matrix();
     z = (z.array().sign() * (-scratch.array() / (scratch.array() + 2.0))).matrix();
