@@ -129,8 +129,9 @@ def plot(args):
             m = [s[0] for s in stats]
             sd = [s[1] for s in stats]
             label = f"{algo.upper()}" if delta == 0 else f"Diff{algo.upper()} δ={delta:g}"
-            ax.plot(steps, m, label=label, lw=2 if delta == 0 else 1.2, color="black" if delta == 0 else None)
-            ax.fill_between(steps, [a - b for a, b in zip(m, sd)], [a + b for a, b in zip(m, sd)], alpha=0.15)
+            (line,) = ax.plot(steps, m, label=label, lw=2 if delta == 0 else 1.2, color="black" if delta == 0 else None)
+            ax.fill_between(steps, [a - b for a, b in zip(m, sd)], [a + b for a, b in zip(m, sd)],
+                            color=line.get_color(), alpha=0.12)
         ax.set_xlabel("environment steps")
         ax.set_ylabel("episode return (mean ± std over seeds)")
         ax.set_title(f"{algo.upper()} vs Diff{algo.upper()}, figure-eight")
