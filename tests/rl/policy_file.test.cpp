@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 
+#include "text_file_checks.hpp"
 #include "traad/env/random.hpp"
 #include "traad/rl/policy_file.hpp"
 
@@ -30,23 +31,12 @@ std::string saved(const traad::SavedPolicy& p) {
     return out.str();
 }
 
-std::string replace_line(std::string text, std::size_t line, const std::string& with) {
-    std::size_t begin = 0;
-    for (std::size_t k = 1; k < line; ++k) begin = text.find('\n', begin) + 1;
-    const std::size_t end = text.find('\n', begin);
-    return text.replace(begin, end - begin, with);
+void check_rejected(const std::string& text, std::size_t line, const std::string& words) {
+    traad::test::check_rejected<traad::PolicyFileError>([](std::istream& in) { return traad::load_policy(in); }, text,
+                                                        line, words, "policy file");
 }
 
-void check_rejected(const std::string& text, std::size_t line, const std::string& words) {
-    std::istringstream in(text);
-    try {
-        traad::load_policy(in);
-        FAIL("accepted a bad file");
-    } catch (const traad::PolicyFileError& e) {
-        CHECK(e.line() == line);
-        CHECK(std::string(e.what()).find(words) != std::string::npos);
-    }
-}
+using traad::test::replace_line;
 
 }  // namespace
 

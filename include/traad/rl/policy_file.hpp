@@ -27,6 +27,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -90,7 +91,8 @@ inline void write_numbers(std::ostream& out, const Eigen::Ref<const Eigen::Vecto
 // Reads one line "keyword v1 v2 …" and checks the keyword.
 class PolicyLineReader {
 public:
-    explicit PolicyLineReader(std::istream& in) : in_(in) {}
+    /// `kind` names the file in messages ("policy file", "student file").
+    explicit PolicyLineReader(std::istream& in, std::string kind = "policy file") : in_(in), kind_(std::move(kind)) {}
 
     std::istringstream next(const std::string& keyword) {
         std::string text;
@@ -128,6 +130,41 @@ public:
         if (fields >> extra) fail("unexpected extra field '" + extra + "'");
     }
 
+    // "<magic> 1": the file type and version 1.
+    void expect_magic(const std::string& magic) {
+        auto fields = next(magic);
+        if (count(fields, "the version") != 1) fail("unsupported version (this reader knows 1)");
+        finish(fields);
+    }
+
+    // "sizes <L+1> <n_0> … <n_L>": between 2 and 64 widths, each in [1, 100000].
+    std::vector<std::size_t> widths() {
+        auto fields = next("sizes");
+        const std::size_t layers = count(fields, "the number of widths");
+        if (layers < 2 || layers > 64) fail("the number of widths must be in [2, 64]");
+        std::vector<std::size_t> sizes;
+        for (std::size_t l = 0; l < layers; ++l) {
+            const std::size_t n = count(fields, "width " + std::to_string(l));
+            if (n == 0 || n > 100000) fail("width " + std::to_string(l) + " must be in [1, 100000]");
+            sizes.push_back(n);
+        }
+        finish(fields);
+        return sizes;
+    }
+
+    // "parameters <P> <θ_1> … <θ_P>" with P = `expected` (the architecture's count).
+    Eigen::VectorXd parameters(std::size_t expected) {
+        auto fields = next("parameters");
+        const std::size_t n = count(fields, "the parameter count");
+        if (n != expected)
+            fail("the parameter count " + std::to_string(n) + " does not match the architecture's " +
+                 std::to_string(expected));
+        Eigen::VectorXd theta(static_cast<Eigen::Index>(n));
+        for (std::size_t k = 0; k < n; ++k) theta(static_cast<Eigen::Index>(k)) = number(fields, "parameter " + std::to_string(k));
+        finish(fields);
+        return theta;
+    }
+
     void expect_end() {
         std::istringstream fields = next("end");
         finish(fields);
@@ -140,11 +177,12 @@ public:
     }
 
     [[noreturn]] void fail(const std::string& problem) const {
-        throw PolicyFileError("traad: policy file line " + std::to_string(line_) + ": " + problem, line_);
+        throw PolicyFileError("traad: " + kind_ + " line " + std::to_string(line_) + ": " + problem, line_);
     }
 
 private:
     std::istream& in_;
+    std::string kind_;
     std::size_t line_ = 0;
 };
 
@@ -181,35 +219,10 @@ inline void save_policy(const std::filesystem::path& path, const SavedPolicy& p)
 /// Reads a policy written by `save_policy`; throws PolicyFileError naming the line.
 inline SavedPolicy load_policy(std::istream& in) {
     detail::PolicyLineReader reader(in);
-    {
-        auto fields = reader.next("traad-policy");
-        if (reader.count(fields, "the version") != 1) reader.fail("unsupported version (this reader knows 1)");
-        reader.finish(fields);
-    }
-    std::vector<std::size_t> sizes;
-    {
-        auto fields = reader.next("sizes");
-        const std::size_t layers = reader.count(fields, "the number of widths");
-        if (layers < 2 || layers > 64) reader.fail("the number of widths must be in [2, 64]");
-        for (std::size_t l = 0; l < layers; ++l) {
-            const std::size_t n = reader.count(fields, "width " + std::to_string(l));
-            if (n == 0 || n > 100000) reader.fail("width " + std::to_string(l) + " must be in [1, 100000]");
-            sizes.push_back(n);
-        }
-        reader.finish(fields);
-    }
+    reader.expect_magic("traad-policy");
+    const std::vector<std::size_t> sizes = reader.widths();
     SavedPolicy p{GaussianPolicy(Mlp(sizes)), {}, false, ObservationNormalizer(sizes.front())};
-    {
-        auto fields = reader.next("parameters");
-        const std::size_t count = reader.count(fields, "the parameter count");
-        if (count != p.policy.parameter_count())
-            reader.fail("the parameter count " + std::to_string(count) + " does not match the architecture's " +
-                        std::to_string(p.policy.parameter_count()));
-        p.parameters.resize(static_cast<Eigen::Index>(count));
-        for (std::size_t k = 0; k < count; ++k)
-            p.parameters(static_cast<Eigen::Index>(k)) = reader.number(fields, "parameter " + std::to_string(k));
-        reader.finish(fields);
-    }
+    p.parameters = reader.parameters(p.policy.parameter_count());
     double clip = 10.0;
     double count = 1e-4;
     {
