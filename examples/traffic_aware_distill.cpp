@@ -1,0 +1,301 @@
+// Phase 2 of the paper: distil a phase-1 acceleration teacher into a student that sees only its
+// own vehicle's sensors (speed, gap, closing speed and their last k values), on FLOW's ring and
+// figure-eight, and compare four ways of driving the controlled vehicle:
+//
+//   (1) IDM only           the controlled vehicle drives as its IDM expert
+//   (2) baseline student   an MLP cloned from the IDM expert (the "autopilot")
+//   (3) teacher            the phase-1 policy: loaded from a .policy.txt written by
+//                          examples/figure_eight_rl, or, without a path, a short PPO run here
+//   (4) TrAAD student      the MLP distilled from the teacher with DAgger and the gating mask
+//
+// Each is run for --seeds evaluation episodes (seeds no training episode used) and summarised by
+// run_episode (env/episode_metrics.hpp): mean speed of all vehicles, fleet mpg and gallons per
+// vehicle-km, the controlled vehicle's jerk, collisions, its minimum time headway; mean ± std
+// over the seeds. (2)–(4) drive with the environment's gating (the expert's command wins where it
+// brakes, --gate threshold), as in TrAAD.
+//
+//   traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N] [--out DIR]
+//                         [--teacher-steps N] [--iterations I] [--episodes E] [--gate G|none]
+//                         [--env ring|figure_eight|both] [--smoke]
+//
+// prints the table and writes DIR/traffic_aware_distill.csv (DIR = out/distill), plus the
+// students (DIR/<env>_{baseline,traad}.student.txt) and an in-process teacher
+// (DIR/<env>_ppo_teacher.policy.txt). --smoke: short episodes, 2 seeds, tiny budgets.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <limits>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include <traad/distill/behaviour_cloning.hpp>
+#include <traad/distill/dagger.hpp>
+#include <traad/distill/student.hpp>
+#include <traad/distill/student_file.hpp>
+#include <traad/distill/student_observation.hpp>
+#include <traad/env/episode_metrics.hpp>
+#include <traad/env/figure_eight_env.hpp>
+#include <traad/env/ring_env.hpp>
+#include <traad/rl/policy_controller.hpp>
+#include <traad/rl/policy_file.hpp>
+#include <traad/rl/ppo.hpp>
+#include <traad/road/figure_eight.hpp>
+
+namespace {
+
+struct Options {
+    std::filesystem::path ring_teacher;          // empty: train a PPO teacher here
+    std::filesystem::path figure_eight_teacher;  // empty: train a PPO teacher here
+    std::string env = "both";
+    std::size_t seeds = 10;                // evaluation episodes per method
+    std::size_t teacher_steps = 60'000;    // in-process PPO budget
+    std::size_t iterations = 4;            // DAgger iterations (the first: the teacher drives)
+    std::size_t episodes = 2;              // DAgger episodes per iteration
+    std::size_t horizon = 0;               // steps per episode (0: FLOW's)
+    double gate = 0.0;                     // gating threshold, m/s² (NaN: no gating)
+    std::filesystem::path out = "out/distill";
+    bool smoke = false;
+};
+
+[[noreturn]] void usage(const std::string& problem) {
+    std::cerr << "traffic_aware_distill: " << problem << "\n"
+              << "usage: traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N]\n"
+              << "         [--teacher-steps N] [--iterations I] [--episodes E] [--horizon H] [--gate G|none]\n"
+              << "         [--env ring|figure_eight|both] [--out DIR] [--smoke]\n";
+    std::exit(2);
+}
+
+Options parse(int argc, char** argv) {
+    Options o;
+    // Options that take a value, by name; --smoke is the only flag.
+    const auto count = [](std::size_t& field) { return [&field](const std::string& v) { field = std::stoull(v); }; };
+    const auto text = [](auto& field) { return [&field](const std::string& v) { field = v; }; };
+    const std::vector<std::pair<std::string_view, std::function<void(const std::string&)>>> takes_value = {
+        {"--ring-teacher", text(o.ring_teacher)},
+        {"--figure-eight-teacher", text(o.figure_eight_teacher)},
+        {"--env", text(o.env)},
+        {"--out", text(o.out)},
+        {"--seeds", count(o.seeds)},
+        {"--teacher-steps", count(o.teacher_steps)},
+        {"--iterations", count(o.iterations)},
+        {"--episodes", count(o.episodes)},
+        {"--horizon", count(o.horizon)},
+        {"--gate", [&o](const std::string& v) { o.gate = v == "none" ? std::nan("") : std::stod(v); }},
+    };
+    for (int k = 1; k < argc; ++k) {
+        const std::string_view arg = argv[k];
+        if (arg == "--smoke") {
+            o.smoke = true;
+            continue;
+        }
+        const auto option = std::find_if(takes_value.begin(), takes_value.end(), [&](const auto& e) { return e.first == arg; });
+        if (option == takes_value.end()) usage("unknown argument " + std::string(arg));
+        if (k + 1 >= argc) usage(std::string(arg) + " needs a value");
+        try {
+            option->second(argv[++k]);
+        } catch (const std::logic_error&) {
+            usage("bad value for " + std::string(arg));
+        }
+    }
+    if (o.env != "ring" && o.env != "figure_eight" && o.env != "both") usage("--env must be ring, figure_eight or both");
+    if (o.seeds == 0) usage("--seeds must be at least 1");
+    if (o.smoke) {
+        o.seeds = 2;
+        o.teacher_steps = 2048;
+        o.iterations = 2;
+        o.episodes = 1;
+        o.horizon = 100;
+    }
+    return o;
+}
+
+// mean ± std (population) of one metric over the seeds.
+struct Stat {
+    double mean = 0.0;
+    double std = 0.0;
+};
+
+Stat stat(const std::vector<traad::EpisodeMetrics>& runs, double traad::EpisodeMetrics::*field) {
+    Stat s;
+    for (const auto& m : runs) s.mean += m.*field / static_cast<double>(runs.size());
+    for (const auto& m : runs) s.std += (m.*field - s.mean) * (m.*field - s.mean) / static_cast<double>(runs.size());
+    s.std = std::sqrt(s.std);
+    return s;
+}
+
+struct Row {
+    std::string env;
+    std::string method;
+    std::vector<traad::EpisodeMetrics> runs;
+};
+
+// The scenario of a method: the controlled vehicle gated at `gate` (NaN: not gated) or, for
+// IDM only, always driven by the expert.
+template <class Scenario>
+Scenario configure(Scenario sc, const Options& o, bool idm_only) {
+    if (o.horizon > 0) sc.env.horizon = o.horizon;
+    if (o.smoke) sc.env.warmup_steps = std::min<std::size_t>(sc.env.warmup_steps, 100);
+    if (!std::isnan(o.gate)) sc.env.gating = {true, o.gate};
+    if (idm_only) sc.env.gating = {true, std::numeric_limits<double>::infinity()};
+    return sc;
+}
+
+template <class Env, class MakeController>
+Row evaluate(const std::string& env_name, const std::string& method, Env& env, const Options& o,
+             MakeController&& make_controller) {
+    Row row{env_name, method, {}};
+    for (std::size_t k = 0; k < o.seeds; ++k) {
+        auto controller = make_controller();
+        row.runs.push_back(traad::run_episode(env, traad::EnvRandom::derive_seed(1'000'000, k), controller));
+    }
+    return row;
+}
+
+traad::DaggerSettings dagger_settings(const Options& o, std::size_t iterations, std::uint64_t seed) {
+    traad::DaggerSettings s;
+    s.iterations = iterations;
+    s.episodes_per_iteration = o.episodes;
+    s.beta0 = 0.5;
+    s.fit.epochs = o.smoke ? 3 : 30;
+    s.fit.loss = traad::ImitationLoss::L1;
+    s.seed = seed;
+    return s;
+}
+
+template <class Env, class Scenario>
+std::vector<Row> run_env(const std::string& name, const Scenario& scenario, const std::filesystem::path& teacher_path,
+                         const Options& o) {
+    Env idm_env{configure(scenario, o, true)};
+    Env env{configure(scenario, o, false)};
+    const traad::StudentObservationSettings observation{3, 15.0, 50.0, 200.0};
+    std::vector<Row> rows;
+
+    // (1) IDM only: the expert drives (the action is ignored).
+    rows.push_back(evaluate(name, "IDM only", idm_env, o, [] { return [](const traad::StepResult&) { return 0.0; }; }));
+
+    // (2) the baseline student: cloned from the IDM expert on expert-driven traffic.
+    traad::MlpStudent baseline(observation.size(), {32, 32}, 1);
+    {
+        traad::StudentObservation sensor(observation);
+        traad::DistillDataset data(observation.size());
+        const auto expert = [&](const traad::StepResult&) { return idm_env.expert_action(); };
+        traad::dagger(idm_env, expert, baseline, sensor, data,
+                      dagger_settings(o, 1, 7));  // one iteration: behaviour cloning
+        std::printf("%s: baseline student cloned from the IDM expert on %zu states\n", name.c_str(), data.size());
+        traad::save_student(o.out / (name + "_baseline.student.txt"), traad::SavedStudent{baseline, observation});
+    }
+    rows.push_back(evaluate(name, "baseline student (IDM clone)", env, o,
+                            [&] { return traad::StudentController(env, baseline, observation); }));
+
+    // (3) the phase-1 teacher.
+    std::optional<traad::SavedPolicy> teacher;
+    if (!teacher_path.empty()) {
+        teacher = traad::load_policy(teacher_path);
+        std::printf("%s: teacher loaded from %s\n", name.c_str(), teacher_path.string().c_str());
+    } else {
+        Env train_env{configure(scenario, o, false)};
+        traad::PpoSettings s;
+        s.common.total_steps = o.teacher_steps;
+        s.common.steps_per_update = o.smoke ? 1024 : 2048;
+        s.common.gamma = 0.999;
+        s.common.gae_lambda = 0.97;
+        s.common.seed = 3;
+        traad::Ppo ppo(train_env, s);
+        traad::train(ppo, [](const traad::IterationStats&) {});
+        teacher = traad::snapshot(ppo);
+        traad::save_policy(o.out / (name + "_ppo_teacher.policy.txt"), *teacher);
+        std::printf("%s: PPO teacher trained here for %zu steps\n", name.c_str(), o.teacher_steps);
+    }
+    if (teacher->policy.observation_size() != env.observation_size())
+        throw std::runtime_error("the teacher for " + name + " observes " +
+                                 std::to_string(teacher->policy.observation_size()) + " values, the environment gives " +
+                                 std::to_string(env.observation_size()));
+    rows.push_back(evaluate(name, "teacher (phase 1)", env, o, [&] { return traad::PolicyController(*teacher); }));
+
+    // (4) the TrAAD student: DAgger from the teacher, labels masked where the expert brakes.
+    traad::MlpStudent student(observation.size(), {32, 32}, 2);
+    {
+        traad::StudentObservation sensor(observation);
+        traad::DistillDataset data(observation.size());
+        traad::PolicyController label(*teacher);
+        auto s = dagger_settings(o, o.iterations, 11);
+        s.mask = {!std::isnan(o.gate), std::isnan(o.gate) ? 0.0 : o.gate};
+        const auto report = traad::dagger(env, label, student, sensor, data, s);
+        for (const auto& it : report)
+            std::printf("%s: DAgger iteration %zu: beta %.3f, student drove %.0f %% of %zu steps, on-policy |f - y| "
+                        "%.4f m/s^2, teacher-supervised %.0f %%, |D| = %zu, fit loss %.4f\n",
+                        name.c_str(), it.iteration, it.beta, 100.0 * it.student_share, it.steps, it.disagreement,
+                        100.0 * it.supervised_share, it.dataset_size, it.fit.last_epoch_loss);
+        traad::save_student(o.out / (name + "_traad.student.txt"), traad::SavedStudent{student, observation});
+    }
+    rows.push_back(evaluate(name, "TrAAD student (DAgger)", env, o,
+                            [&] { return traad::StudentController(env, student, observation); }));
+    return rows;
+}
+
+void print_and_write(const std::vector<Row>& rows, const Options& o) {
+    std::printf("\n%-13s %-29s %-15s %-15s %-19s %-17s %-9s %-15s\n", "env", "method", "mean v (m/s)", "mpg",
+                "gal / veh-km", "jerk (m/s^2)", "coll.", "min THW (s)");
+    const auto pm = [](const Stat& s, const char* format) {
+        char buffer[64];
+        std::snprintf(buffer, sizeof buffer, format, s.mean, s.std);
+        return std::string(buffer);
+    };
+    const auto path = o.out / "traffic_aware_distill.csv";
+    std::ofstream csv(path);
+    csv << "env,method,seeds,mean_speed,mean_speed_std,mpg,mpg_std,gallons_per_km,gallons_per_km_std,jerk,jerk_std,"
+           "collisions,min_time_headway,min_time_headway_std\n";
+    for (const Row& r : rows) {
+        std::size_t collisions = 0;
+        for (const auto& m : r.runs) collisions += m.collision ? 1 : 0;
+        const Stat v = stat(r.runs, &traad::EpisodeMetrics::mean_speed);
+        const Stat mpg = stat(r.runs, &traad::EpisodeMetrics::mpg);
+        const Stat gpk = stat(r.runs, &traad::EpisodeMetrics::gallons_per_km);
+        const Stat jerk = stat(r.runs, &traad::EpisodeMetrics::mean_jerk);
+        const Stat thw = stat(r.runs, &traad::EpisodeMetrics::min_time_headway);
+        std::printf("%-13s %-29s %-15s %-15s %-19s %-17s %zu/%-7zu %-15s\n", r.env.c_str(), r.method.c_str(),
+                    pm(v, "%.2f ± %.2f").c_str(), pm(mpg, "%.2f ± %.2f").c_str(), pm(gpk, "%.4f ± %.4f").c_str(),
+                    pm(jerk, "%.4f ± %.4f").c_str(), collisions, r.runs.size(), pm(thw, "%.2f ± %.2f").c_str());
+        char line[512];
+        std::snprintf(line, sizeof line, "%s,%s,%zu,%.6f,%.6f,%.6f,%.6f,%.8f,%.8f,%.6f,%.6f,%zu,%.6f,%.6f\n",
+                      r.env.c_str(), r.method.c_str(), r.runs.size(), v.mean, v.std, mpg.mean, mpg.std, gpk.mean,
+                      gpk.std, jerk.mean, jerk.std, collisions, thw.mean, thw.std);
+        csv << line;
+    }
+    std::printf("\nwrote %s (mean and population std over %zu evaluation seeds)\n", path.string().c_str(), o.seeds);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const Options o = parse(argc, argv);
+    std::filesystem::create_directories(o.out);
+    std::vector<Row> rows;
+    try {
+        if (o.env != "figure_eight") {
+            auto r = run_env<traad::RingEnv<>>("ring", traad::RingScenario{}, o.ring_teacher, o);
+            rows.insert(rows.end(), r.begin(), r.end());
+        }
+        if (o.env != "ring") {
+            using Road = traad::FigureEight;
+            auto r = run_env<traad::FigureEightEnv<Road>>("figure-eight", traad::FigureEightScenario<Road>{Road{}},
+                                                          o.figure_eight_teacher, o);
+            rows.insert(rows.end(), r.begin(), r.end());
+        }
+    } catch (const std::exception& e) {
+        std::cerr << "traffic_aware_distill: " << e.what() << "\n";
+        return 1;
+    }
+    print_and_write(rows, o);
+    return 0;
+}
