@@ -16,11 +16,15 @@
 //
 //   traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N] [--out DIR]
 //                         [--teacher-steps N] [--iterations I] [--episodes E] [--gate G|none]
-//                         [--env ring|figure_eight|both] [--smoke]
+//                         [--env ring|figure_eight|both] [--ablation] [--smoke]
+//
+// --ablation adds the paper's Table III: teachers trained here on the combined reward
+// α R_vel + β R_mpg − λ J (objectives/rewards.hpp, `CombinedReward::paper()`, all three terms) and
+// on each ablation (no R_vel, no R_mpg, no jerk), each distilled and evaluated the same way.
 //
 // prints the table and writes DIR/traffic_aware_distill.csv (DIR = out/distill), plus the
-// students (DIR/<env>_{baseline,traad}.student.txt) and an in-process teacher
-// (DIR/<env>_ppo_teacher.policy.txt). --smoke: short episodes, 2 seeds, tiny budgets.
+// students (DIR/<env>_baseline.student.txt, DIR/<env>_<tag>_traad.student.txt) and an in-process teacher
+// (DIR/<env>_<tag>_ppo_teacher.policy.txt). --smoke: short episodes, 2 seeds, tiny budgets.
 
 #include <algorithm>
 #include <cmath>
@@ -35,6 +39,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -58,12 +63,13 @@ struct Options {
     std::filesystem::path figure_eight_teacher;  // empty: train a PPO teacher here
     std::string env = "both";
     std::size_t seeds = 10;                // evaluation episodes per method
-    std::size_t teacher_steps = 60'000;    // in-process PPO budget
+    std::size_t teacher_steps = 200'000;   // in-process PPO budget
     std::size_t iterations = 4;            // DAgger iterations (the first: the teacher drives)
     std::size_t episodes = 2;              // DAgger episodes per iteration
     std::size_t horizon = 0;               // steps per episode (0: FLOW's)
     double gate = 0.0;                     // gating threshold, m/s² (NaN: no gating)
     std::filesystem::path out = "out/distill";
+    bool ablation = false;                 // also: teachers trained on CombinedReward variants
     bool smoke = false;
 };
 
@@ -71,7 +77,7 @@ struct Options {
     std::cerr << "traffic_aware_distill: " << problem << "\n"
               << "usage: traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N]\n"
               << "         [--teacher-steps N] [--iterations I] [--episodes E] [--horizon H] [--gate G|none]\n"
-              << "         [--env ring|figure_eight|both] [--out DIR] [--smoke]\n";
+              << "         [--env ring|figure_eight|both] [--out DIR] [--ablation] [--smoke]\n";
     std::exit(2);
 }
 
@@ -94,8 +100,8 @@ Options parse(int argc, char** argv) {
     };
     for (int k = 1; k < argc; ++k) {
         const std::string_view arg = argv[k];
-        if (arg == "--smoke") {
-            o.smoke = true;
+        if (arg == "--smoke" || arg == "--ablation") {
+            (arg == "--smoke" ? o.smoke : o.ablation) = true;
             continue;
         }
         const auto option = std::find_if(takes_value.begin(), takes_value.end(), [&](const auto& e) { return e.first == arg; });
@@ -118,6 +124,20 @@ Options parse(int argc, char** argv) {
     }
     return o;
 }
+
+// The environments with their own reward (R = void) or another objective R.
+template <class R>
+struct RingOfImpl { using type = traad::RingEnv<R>; };
+template <>
+struct RingOfImpl<void> { using type = traad::RingEnv<>; };
+template <class R>
+using RingOf = typename RingOfImpl<R>::type;
+template <class R>
+struct FigureEightOfImpl { using type = traad::FigureEightEnv<traad::FigureEight, R>; };
+template <>
+struct FigureEightOfImpl<void> { using type = traad::FigureEightEnv<traad::FigureEight>; };
+template <class R>
+using FigureEightOf = typename FigureEightOfImpl<R>::type;
 
 // mean ± std (population) of one metric over the seeds.
 struct Stat {
@@ -161,6 +181,9 @@ Row evaluate(const std::string& env_name, const std::string& method, Env& env, c
     return row;
 }
 
+// What the students see: own speed, gap, closing speed and 3 previous readings (12 values).
+const traad::StudentObservationSettings student_observation{3, 15.0, 50.0, 200.0};
+
 traad::DaggerSettings dagger_settings(const Options& o, std::size_t iterations, std::uint64_t seed) {
     traad::DaggerSettings s;
     s.iterations = iterations;
@@ -172,38 +195,41 @@ traad::DaggerSettings dagger_settings(const Options& o, std::size_t iterations, 
     return s;
 }
 
+// (1) IDM only and (2) the baseline student cloned from the IDM expert.
 template <class Env, class Scenario>
-std::vector<Row> run_env(const std::string& name, const Scenario& scenario, const std::filesystem::path& teacher_path,
-                         const Options& o) {
+std::vector<Row> baseline_rows(const std::string& name, const Scenario& scenario, const Options& o) {
     Env idm_env{configure(scenario, o, true)};
     Env env{configure(scenario, o, false)};
-    const traad::StudentObservationSettings observation{3, 15.0, 50.0, 200.0};
     std::vector<Row> rows;
-
-    // (1) IDM only: the expert drives (the action is ignored).
+    // (1) the expert drives (the action is ignored).
     rows.push_back(evaluate(name, "IDM only", idm_env, o, [] { return [](const traad::StepResult&) { return 0.0; }; }));
 
-    // (2) the baseline student: cloned from the IDM expert on expert-driven traffic.
-    traad::MlpStudent baseline(observation.size(), {32, 32}, 1);
-    {
-        traad::StudentObservation sensor(observation);
-        traad::DistillDataset data(observation.size());
-        const auto expert = [&](const traad::StepResult&) { return idm_env.expert_action(); };
-        traad::dagger(idm_env, expert, baseline, sensor, data,
-                      dagger_settings(o, 1, 7));  // one iteration: behaviour cloning
-        std::printf("%s: baseline student cloned from the IDM expert on %zu states\n", name.c_str(), data.size());
-        traad::save_student(o.out / (name + "_baseline.student.txt"), traad::SavedStudent{baseline, observation});
-    }
+    // (2) cloned from the expert on expert-driven traffic: one DAgger iteration is behaviour cloning.
+    traad::MlpStudent baseline(student_observation.size(), {32, 32}, 1);
+    traad::StudentObservation sensor(student_observation);
+    traad::DistillDataset data(student_observation.size());
+    const auto expert = [&](const traad::StepResult&) { return idm_env.expert_action(); };
+    traad::dagger(idm_env, expert, baseline, sensor, data, dagger_settings(o, 1, 7));
+    std::printf("%s: baseline student cloned from the IDM expert on %zu states\n", name.c_str(), data.size());
+    traad::save_student(o.out / (name + "_baseline.student.txt"), traad::SavedStudent{baseline, student_observation});
     rows.push_back(evaluate(name, "baseline student (IDM clone)", env, o,
-                            [&] { return traad::StudentController(env, baseline, observation); }));
+                            [&] { return traad::StudentController(env, baseline, student_observation); }));
+    return rows;
+}
 
-    // (3) the phase-1 teacher.
+// (3) the phase-1 teacher (loaded from `teacher_path`, or trained here on `reward`) and (4) the
+// TrAAD student distilled from it with DAgger; `tag` names the rows and the files.
+template <class Env, class Scenario, class Reward>
+std::vector<Row> teacher_rows(const std::string& name, const std::string& tag, const Scenario& scenario,
+                              const Reward& reward, const std::filesystem::path& teacher_path, const Options& o) {
+    Env env{configure(scenario, o, false), reward};
+    std::vector<Row> rows;
     std::optional<traad::SavedPolicy> teacher;
     if (!teacher_path.empty()) {
         teacher = traad::load_policy(teacher_path);
         std::printf("%s: teacher loaded from %s\n", name.c_str(), teacher_path.string().c_str());
     } else {
-        Env train_env{configure(scenario, o, false)};
+        Env train_env{configure(scenario, o, false), reward};
         traad::PpoSettings s;
         s.common.total_steps = o.teacher_steps;
         s.common.steps_per_update = o.smoke ? 1024 : 2048;
@@ -213,34 +239,53 @@ std::vector<Row> run_env(const std::string& name, const Scenario& scenario, cons
         traad::Ppo ppo(train_env, s);
         traad::train(ppo, [](const traad::IterationStats&) {});
         teacher = traad::snapshot(ppo);
-        traad::save_policy(o.out / (name + "_ppo_teacher.policy.txt"), *teacher);
-        std::printf("%s: PPO teacher trained here for %zu steps\n", name.c_str(), o.teacher_steps);
+        traad::save_policy(o.out / (name + "_" + tag + "_ppo_teacher.policy.txt"), *teacher);
+        std::printf("%s: PPO teacher (%s) trained here for %zu steps\n", name.c_str(), tag.c_str(), o.teacher_steps);
     }
     if (teacher->policy.observation_size() != env.observation_size())
         throw std::runtime_error("the teacher for " + name + " observes " +
                                  std::to_string(teacher->policy.observation_size()) + " values, the environment gives " +
                                  std::to_string(env.observation_size()));
-    rows.push_back(evaluate(name, "teacher (phase 1)", env, o, [&] { return traad::PolicyController(*teacher); }));
+    rows.push_back(evaluate(name, "teacher (" + tag + ")", env, o, [&] { return traad::PolicyController(*teacher); }));
 
-    // (4) the TrAAD student: DAgger from the teacher, labels masked where the expert brakes.
-    traad::MlpStudent student(observation.size(), {32, 32}, 2);
-    {
-        traad::StudentObservation sensor(observation);
-        traad::DistillDataset data(observation.size());
-        traad::PolicyController label(*teacher);
-        auto s = dagger_settings(o, o.iterations, 11);
-        s.mask = {!std::isnan(o.gate), std::isnan(o.gate) ? 0.0 : o.gate};
-        const auto report = traad::dagger(env, label, student, sensor, data, s);
-        for (const auto& it : report)
-            std::printf("%s: DAgger iteration %zu: beta %.3f, student drove %.0f %% of %zu steps, on-policy |f - y| "
-                        "%.4f m/s^2, teacher-supervised %.0f %%, |D| = %zu, fit loss %.4f\n",
-                        name.c_str(), it.iteration, it.beta, 100.0 * it.student_share, it.steps, it.disagreement,
-                        100.0 * it.supervised_share, it.dataset_size, it.fit.last_epoch_loss);
-        traad::save_student(o.out / (name + "_traad.student.txt"), traad::SavedStudent{student, observation});
-    }
-    rows.push_back(evaluate(name, "TrAAD student (DAgger)", env, o,
-                            [&] { return traad::StudentController(env, student, observation); }));
+    // (4) DAgger from the teacher, its labels masked where the expert brakes.
+    traad::MlpStudent student(student_observation.size(), {32, 32}, 2);
+    traad::StudentObservation sensor(student_observation);
+    traad::DistillDataset data(student_observation.size());
+    traad::PolicyController label(*teacher);
+    auto s = dagger_settings(o, o.iterations, 11);
+    s.mask = {!std::isnan(o.gate), std::isnan(o.gate) ? 0.0 : o.gate};
+    const auto report = traad::dagger(env, label, student, sensor, data, s);
+    for (const auto& it : report)
+        std::printf("%s (%s): DAgger iteration %zu: beta %.3f, student drove %.0f %% of %zu steps, on-policy |f - y| "
+                    "%.4f m/s^2, teacher-supervised %.0f %%, |D| = %zu, fit loss %.4f\n",
+                    name.c_str(), tag.c_str(), it.iteration, it.beta, 100.0 * it.student_share, it.steps,
+                    it.disagreement, 100.0 * it.supervised_share, it.dataset_size, it.fit.last_epoch_loss);
+    traad::save_student(o.out / (name + "_" + tag + "_traad.student.txt"), traad::SavedStudent{student, student_observation});
+    rows.push_back(evaluate(name, "TrAAD student (" + tag + ")", env, o,
+                            [&] { return traad::StudentController(env, student, student_observation); }));
     return rows;
+}
+
+// All rows of one environment: (1)–(4) with the environment's own reward, then, with
+// --ablation, (3)–(4) for teachers trained on the paper's combined reward and its ablations.
+template <template <class> class EnvOf, class Scenario>
+void run_env(const std::string& name, const Scenario& scenario, const std::filesystem::path& teacher_path,
+             const Options& o, std::vector<Row>& rows) {
+    using DefaultEnv = EnvOf<void>;
+    auto append = [&](std::vector<Row> r) { rows.insert(rows.end(), r.begin(), r.end()); };
+    append(baseline_rows<DefaultEnv>(name, scenario, o));
+    append(teacher_rows<DefaultEnv>(name, "phase 1", scenario, std::remove_cvref_t<decltype(std::declval<const DefaultEnv&>().reward())>{}, teacher_path, o));
+    if (!o.ablation) return;
+    using Combined = traad::CombinedReward<>;
+    using CombinedEnv = EnvOf<Combined>;
+    const std::pair<const char*, Combined> variants[] = {
+        {"R_comb", Combined::paper()},
+        {"no R_vel", Combined::no_velocity()},
+        {"no R_mpg", Combined::no_fuel()},
+        {"no jerk", Combined::no_jerk()},
+    };
+    for (const auto& [tag, reward] : variants) append(teacher_rows<CombinedEnv>(name, tag, scenario, reward, {}, o));
 }
 
 void print_and_write(const std::vector<Row>& rows, const Options& o) {
@@ -282,16 +327,10 @@ int main(int argc, char** argv) {
     std::filesystem::create_directories(o.out);
     std::vector<Row> rows;
     try {
-        if (o.env != "figure_eight") {
-            auto r = run_env<traad::RingEnv<>>("ring", traad::RingScenario{}, o.ring_teacher, o);
-            rows.insert(rows.end(), r.begin(), r.end());
-        }
-        if (o.env != "ring") {
-            using Road = traad::FigureEight;
-            auto r = run_env<traad::FigureEightEnv<Road>>("figure-eight", traad::FigureEightScenario<Road>{Road{}},
-                                                          o.figure_eight_teacher, o);
-            rows.insert(rows.end(), r.begin(), r.end());
-        }
+        if (o.env != "figure_eight") run_env<RingOf>("ring", traad::RingScenario{}, o.ring_teacher, o, rows);
+        if (o.env != "ring")
+            run_env<FigureEightOf>("figure-eight", traad::FigureEightScenario<traad::FigureEight>{traad::FigureEight{}},
+                                   o.figure_eight_teacher, o, rows);
     } catch (const std::exception& e) {
         std::cerr << "traffic_aware_distill: " << e.what() << "\n";
         return 1;
