@@ -63,7 +63,7 @@ struct Options {
     std::filesystem::path figure_eight_teacher;  // empty: train a PPO teacher here
     std::string env = "both";
     std::size_t seeds = 10;                // evaluation episodes per method
-    std::size_t teacher_steps = 200'000;   // in-process PPO budget
+    std::size_t teacher_steps = 60'000;    // in-process PPO budget
     std::size_t iterations = 4;            // DAgger iterations (the first: the teacher drives)
     std::size_t episodes = 2;              // DAgger episodes per iteration
     std::size_t horizon = 0;               // steps per episode (0: FLOW's)
@@ -139,18 +139,24 @@ struct FigureEightOfImpl<void> { using type = traad::FigureEightEnv<traad::Figur
 template <class R>
 using FigureEightOf = typename FigureEightOfImpl<R>::type;
 
-// mean ± std (population) of one metric over the seeds.
+// mean ± std (population) of one metric over the seeds where it is finite (the minimum time
+// headway is +inf in an episode where the controlled vehicle never moves); NaN when none is.
 struct Stat {
     double mean = 0.0;
     double std = 0.0;
 };
 
 Stat stat(const std::vector<traad::EpisodeMetrics>& runs, double traad::EpisodeMetrics::*field) {
-    Stat s;
-    for (const auto& m : runs) s.mean += m.*field / static_cast<double>(runs.size());
-    for (const auto& m : runs) s.std += (m.*field - s.mean) * (m.*field - s.mean) / static_cast<double>(runs.size());
-    s.std = std::sqrt(s.std);
-    return s;
+    double n = 0.0, sum = 0.0, sum2 = 0.0;
+    for (const auto& m : runs)
+        if (std::isfinite(m.*field)) {
+            n += 1.0;
+            sum += m.*field;
+            sum2 += m.*field * (m.*field);
+        }
+    if (n == 0.0) return {std::nan(""), std::nan("")};
+    const double mean = sum / n;
+    return {mean, std::sqrt(std::max(0.0, sum2 / n - mean * mean))};
 }
 
 struct Row {
@@ -224,6 +230,8 @@ std::vector<Row> teacher_rows(const std::string& name, const std::string& tag, c
                               const Reward& reward, const std::filesystem::path& teacher_path, const Options& o) {
     Env env{configure(scenario, o, false), reward};
     std::vector<Row> rows;
+    std::string file_tag = tag;  // "no R_vel" -> "no_R_vel"
+    std::replace(file_tag.begin(), file_tag.end(), ' ', '_');
     std::optional<traad::SavedPolicy> teacher;
     if (!teacher_path.empty()) {
         teacher = traad::load_policy(teacher_path);
@@ -239,7 +247,7 @@ std::vector<Row> teacher_rows(const std::string& name, const std::string& tag, c
         traad::Ppo ppo(train_env, s);
         traad::train(ppo, [](const traad::IterationStats&) {});
         teacher = traad::snapshot(ppo);
-        traad::save_policy(o.out / (name + "_" + tag + "_ppo_teacher.policy.txt"), *teacher);
+        traad::save_policy(o.out / (name + "_" + file_tag + "_ppo_teacher.policy.txt"), *teacher);
         std::printf("%s: PPO teacher (%s) trained here for %zu steps\n", name.c_str(), tag.c_str(), o.teacher_steps);
     }
     if (teacher->policy.observation_size() != env.observation_size())
@@ -261,7 +269,7 @@ std::vector<Row> teacher_rows(const std::string& name, const std::string& tag, c
                     "%.4f m/s^2, teacher-supervised %.0f %%, |D| = %zu, fit loss %.4f\n",
                     name.c_str(), tag.c_str(), it.iteration, it.beta, 100.0 * it.student_share, it.steps,
                     it.disagreement, 100.0 * it.supervised_share, it.dataset_size, it.fit.last_epoch_loss);
-    traad::save_student(o.out / (name + "_" + tag + "_traad.student.txt"), traad::SavedStudent{student, student_observation});
+    traad::save_student(o.out / (name + "_" + file_tag + "_traad.student.txt"), traad::SavedStudent{student, student_observation});
     rows.push_back(evaluate(name, "TrAAD student (" + tag + ")", env, o,
                             [&] { return traad::StudentController(env, student, student_observation); }));
     return rows;
@@ -292,6 +300,7 @@ void print_and_write(const std::vector<Row>& rows, const Options& o) {
     std::printf("\n%-13s %-29s %-15s %-15s %-19s %-17s %-9s %-15s\n", "env", "method", "mean v (m/s)", "mpg",
                 "gal / veh-km", "jerk (m/s^2)", "coll.", "min THW (s)");
     const auto pm = [](const Stat& s, const char* format) {
+        if (std::isnan(s.mean)) return std::string("n/a (never moved)");
         char buffer[64];
         std::snprintf(buffer, sizeof buffer, format, s.mean, s.std);
         return std::string(buffer);
