@@ -3,6 +3,7 @@
 // ring, determinism, and bad settings.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -17,6 +18,11 @@
 #include "traad/env/environment.hpp"
 #include "traad/env/random.hpp"
 #include "traad/env/ring_env.hpp"
+#include "traad/rl/gaussian_policy.hpp"
+#include "traad/rl/mlp.hpp"
+#include "traad/rl/normalization.hpp"
+#include "traad/rl/policy_controller.hpp"
+#include "traad/rl/policy_file.hpp"
 
 namespace {
 
@@ -235,4 +241,42 @@ TEST_CASE("DAgger: bad settings and mismatched sizes are rejected before anythin
     CHECK(data.empty());
     CHECK(student.parameters() == theta);
     CHECK_FALSE(env.running());
+}
+
+TEST_CASE("DAgger with a saved policy as the teacher: it labels every state the student drives into") {
+    traad::RingScenario sc;
+    sc.env.warmup_steps = 200;
+    sc.env.horizon = 150;
+    sc.env.gating = {true, 0.0};  // an untrained student on the [-1, 1] bound would collide
+    traad::RingEnv<> env(sc);
+    traad::EnvRandom rng(4);
+    traad::GaussianPolicy policy(traad::Mlp({3, 8, 1}));
+    const traad::SavedPolicy saved{policy, policy.initial_parameters(rng, 1.0, 0.0), false, traad::ObservationNormalizer(3)};
+    traad::PolicyController teacher(saved);
+    std::vector<std::vector<double>> seen;  // the teacher's observations, in order
+    const auto recording = [&](const traad::StepResult& r) {
+        seen.push_back(r.observation);
+        return teacher(r);
+    };
+    traad::StudentObservation sensor({1, 15.0, 50.0, 200.0});
+    traad::MlpStudent student(sensor.size(), {8}, 0);
+    traad::DistillDataset data(sensor.size());
+    traad::DaggerSettings s;
+    s.iterations = 2;
+    s.episodes_per_iteration = 1;
+    s.beta0 = 0.0;  // from iteration 1 on the student drives every step
+    s.fit.epochs = 2;
+    const auto run = traad::dagger(env, recording, student, sensor, data, s);
+    REQUIRE(run.size() == 2);
+    CHECK(run[1].student_share == 1.0);
+    REQUIRE(seen.size() == data.size());
+    REQUIRE(data.size() == 300);
+    traad::PolicyController again(saved);
+    for (std::size_t n = 0; n < data.size(); ++n) {
+        traad::StepResult r;
+        r.observation = seen[n];
+        CHECK(data.labels()[n] == again(r));
+    }
+    const auto [lo, hi] = std::minmax_element(data.labels().begin(), data.labels().end());
+    CHECK(*hi - *lo > 1e-3);  // the labels vary: the comparison is not vacuous
 }
