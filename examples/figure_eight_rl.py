@@ -21,11 +21,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STEPS = 150_000
-# Per environment: the figure-eight with FLOW's reward and the paper's gating (the IDM expert's
-# command wins whenever it brakes); the ring with FLOW's desired_velocity at 5 m/s (about the
-# uniform flow's speed) and no gating — FLOW's own ring reward makes the controlled vehicle stop
+# Per environment, with the paper's gating on both (the IDM expert's command wins whenever it
+# brakes): the figure-eight with FLOW's reward; the ring with FLOW's desired_velocity at 5 m/s
+# (about the uniform flow's speed) — FLOW's own ring reward makes the controlled vehicle stop
 # within our budgets (docs/reproduction.md).
-ENV_ARGS = {"figure_eight": ["--gate", "0"], "ring": ["--reward", "desired", "--target", "5"]}
+ENV_ARGS = {"figure_eight": ["--gate", "0"], "ring": ["--gate", "0", "--reward", "desired", "--target", "5"]}
 FIGURE_EIGHT = [("trpo", 0.0), ("trpo", 0.1), ("trpo", 0.2), ("trpo", 0.4), ("trpo", 0.8),
                 ("ppo", 0.0), ("ppo", 0.05), ("ppo", 0.1), ("ppo", 0.2)]
 RING = [("ppo", 0.0), ("ppo", 0.1), ("trpo", 0.0), ("trpo", 0.2)]
