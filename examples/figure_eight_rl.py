@@ -145,9 +145,13 @@ def plot(args):
     # Samples to 90 %: of plain's final return, and of plain's improvement over its first iteration.
     lines.append(f"Figure-eight, {STEPS} environment steps per run, seeds 1–{args.seeds}; returns smoothed over "
                  "5 iterations; the final return is the mean over the last 5 iterations.\n")
+    lines.append("Steps to a level: per seed, the first iteration whose smoothed return reaches it (mean ± std over "
+                 "seeds; a noisy curve crosses a level early by chance), and the first iteration at which the "
+                 "seed-mean curve reaches it.\n")
     lines.append("| variant | runs | final return | steps to 90 % of plain's final return | "
-                 "steps to 90 % of plain's improvement | mean speed (m/s) | IDM-only mean speed | collisions |")
-    lines.append("|---|---|---|---|---|---|---|---|")
+                 "steps to 90 % of plain's improvement, per seed | same, seed-mean curve | mean speed (m/s) | "
+                 "IDM-only mean speed | collisions |")
+    lines.append("|---|---|---|---|---|---|---|---|---|")
     for algo in ["trpo", "ppo"]:
         plain = curves.get(("figure_eight", algo, 0.0), [])
         if not plain:
@@ -163,6 +167,8 @@ def plot(args):
             t90 = mean_std([first_reaching(r[0], r[1], level_final) for r in runs])
             t90i = mean_std([first_reaching(r[0], r[1], level_improve) for r in runs])
             reached = sum(1 for r in runs if math.isfinite(first_reaching(r[0], r[1], level_improve)))
+            mean_curve = [mean_std([r[1][i] for r in runs])[0] for i in range(len(runs[0][0]))]
+            t90m = first_reaching(runs[0][0], mean_curve, level_improve)
             ev = evals[(env, a, delta)]
             speed = mean_std([float(e["mean_speed"]) for e in ev])
             idm = mean_std([float(e["idm_mean_speed"]) for e in ev])
@@ -170,6 +176,7 @@ def plot(args):
             name = algo.upper() if delta == 0 else f"Diff{algo.upper()} δ = {delta:g}"
             lines.append(f"| {name} | {len(runs)} | {final[0]:.1f} ± {final[1]:.1f} | {t90[0]:.0f} ± {t90[1]:.0f} | "
                          f"{t90i[0]:.0f} ± {t90i[1]:.0f} ({reached}/{len(runs)} reach it) | "
+                         f"{'not reached' if math.isnan(t90m) else f'{t90m:.0f}'} | "
                          f"{speed[0]:.2f} ± {speed[1]:.2f} | {idm[0]:.2f} | {collisions} |")
     lines.append("")
     lines.append(f"Ring (\"stabilizing the ring\"), {STEPS} steps per run, seeds 1–{RING_SEEDS}; evaluation "
