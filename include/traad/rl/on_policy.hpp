@@ -19,6 +19,7 @@
 /// the same factor), normalisation.hpp. Episode returns in the curve are always the raw ones.
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -160,6 +161,21 @@ public:
     RolloutBuffer& buffer() noexcept { return buffer_; }
     EnvRandom& rng() noexcept { return rng_; }
     std::size_t env_steps() const noexcept { return env_steps_; }
+
+    /// One iteration, timed: `collect`, then `update(stats)` (the algorithm's own step, which
+    /// fills the update part of the stats). Returns the curve row.
+    template <class Update>
+    IterationStats iterate(Update&& update) {
+        const auto start = std::chrono::steady_clock::now();
+        IterationStats stats;
+        stats.iteration = ++iterations_;
+        collect(stats);
+        stats.env_steps = env_steps_;
+        update(stats);
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        stats.steps_per_second = seconds > 0.0 ? static_cast<double>(settings_.steps_per_update) / seconds : 0.0;
+        return stats;
+    }
 
     /// Collects one rollout, evaluates the critic, runs GAE and builds the batch; fills the
     /// rollout part of `stats` (episodes, returns, explained variance, perturbed samples).
@@ -353,6 +369,7 @@ private:
     double episode_return_ = 0.0;
     std::size_t episode_length_ = 0;
     std::size_t env_steps_ = 0;
+    std::size_t iterations_ = 0;
 
     Eigen::MatrixXd step_observation_;  // the current (normalised) observation, O × 1
     Eigen::VectorXd step_action_;

@@ -19,7 +19,6 @@
 /// networks under one optimiser and one gradient-norm clip, as in CleanRL.
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <numeric>
@@ -78,20 +77,14 @@ public:
 
     /// One iteration: rollout, GAE, epochs of minibatch updates. Returns its curve row.
     IterationStats iterate() {
-        const auto start = std::chrono::steady_clock::now();
-        IterationStats stats;
-        stats.iteration = ++iteration_;
-        core_.collect(stats);
-        stats.env_steps = core_.env_steps();
-        if (settings_.anneal_learning_rate) {
-            const double progress = static_cast<double>(core_.env_steps() - settings_.common.steps_per_update) /
-                                    static_cast<double>(settings_.common.total_steps);
-            optimizer_.set_learning_rate(std::max(1e-12, settings_.learning_rate * (1.0 - progress)));
-        }
-        update(stats);
-        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        stats.steps_per_second = seconds > 0.0 ? static_cast<double>(settings_.common.steps_per_update) / seconds : 0.0;
-        return stats;
+        return core_.iterate([this](IterationStats& stats) {
+            if (settings_.anneal_learning_rate) {
+                const double progress = static_cast<double>(core_.env_steps() - settings_.common.steps_per_update) /
+                                        static_cast<double>(settings_.common.total_steps);
+                optimizer_.set_learning_rate(std::max(1e-12, settings_.learning_rate * (1.0 - progress)));
+            }
+            update(stats);
+        });
     }
 
     const PpoSettings& settings() const noexcept { return settings_; }
@@ -211,7 +204,6 @@ private:
     PpoSettings settings_;
     OnPolicyCore<Env> core_;
     Adam optimizer_;
-    std::size_t iteration_ = 0;
 
     Eigen::VectorXd parameters_;  // [θ_π, θ_v] for the one optimiser
     Eigen::VectorXd gradient_;

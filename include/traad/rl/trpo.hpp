@@ -18,7 +18,6 @@
 /// repeats its real state), the surrogate on every batch sample.
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <numeric>
@@ -94,16 +93,10 @@ public:
 
     /// One iteration: rollout, GAE, natural-gradient step with line search, critic epochs.
     IterationStats iterate() {
-        const auto start = std::chrono::steady_clock::now();
-        IterationStats stats;
-        stats.iteration = ++iteration_;
-        core_.collect(stats);
-        stats.env_steps = core_.env_steps();
-        update_policy(stats);
-        update_critic(stats);
-        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        stats.steps_per_second = seconds > 0.0 ? static_cast<double>(settings_.common.steps_per_update) / seconds : 0.0;
-        return stats;
+        return core_.iterate([this](IterationStats& stats) {
+            update_policy(stats);
+            update_critic(stats);
+        });
     }
 
     const TrpoSettings& settings() const noexcept { return settings_; }
@@ -210,7 +203,6 @@ private:
     TrpoSettings settings_;
     OnPolicyCore<Env> core_;
     Adam critic_optimizer_;
-    std::size_t iteration_ = 0;
     std::size_t backtracks_ = 0;
 
     Eigen::VectorXd theta_old_;
