@@ -16,7 +16,7 @@
 //
 //   traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N] [--out DIR]
 //                         [--teacher-steps N] [--iterations I] [--episodes E] [--gate G|none]
-//                         [--env ring|figure_eight|both] [--ablation] [--smoke]
+//                         [--env ring|figure_eight|both] [--ablation] [--trace DIR] [--smoke]
 //
 // --ablation adds the paper's Table III: teachers trained here on the combined reward
 // α R_vel + β R_mpg − λ J (objectives/rewards.hpp, `CombinedReward::paper()`, all three terms) and
@@ -24,7 +24,14 @@
 //
 // prints the table and writes DIR/traffic_aware_distill.csv (DIR = out/distill), plus the
 // students (DIR/<env>_baseline.student.txt, DIR/<env>_<tag>_traad.student.txt) and an in-process teacher
-// (DIR/<env>_<tag>_ppo_teacher.policy.txt). --smoke: short episodes, 2 seeds, tiny budgets.
+// (DIR/<env>_<tag>_ppo_teacher.policy.txt). --smoke: short episodes, 2 seeds, tiny budgets (and
+// --trace DIR/trace unless given).
+//
+// --trace T: for the first evaluation seed, the speed of every vehicle at every step of the
+// baseline student's and the phase-1 TrAAD student's episodes (the same seed, so the same
+// initial traffic), as T/<env>_baseline.trace.csv and T/<env>_traad.trace.csv with the columns
+// t (simulated time, s, the warm-up included), vehicle, v (m/s), controlled (1 for the vehicle
+// the student drives); examples/plot_traffic_aware_distill.py draws them.
 
 #include <algorithm>
 #include <cmath>
@@ -37,6 +44,7 @@
 #include <iostream>
 #include <limits>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <type_traits>
@@ -69,6 +77,7 @@ struct Options {
     std::size_t horizon = 0;               // steps per episode (0: FLOW's)
     double gate = 0.0;                     // gating threshold, m/s² (NaN: no gating)
     std::filesystem::path out = "out/distill";
+    std::filesystem::path trace;           // empty: no speed traces
     bool ablation = false;                 // also: teachers trained on CombinedReward variants
     bool smoke = false;
 };
@@ -77,7 +86,7 @@ struct Options {
     std::cerr << "traffic_aware_distill: " << problem << "\n"
               << "usage: traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N]\n"
               << "         [--teacher-steps N] [--iterations I] [--episodes E] [--horizon H] [--gate G|none]\n"
-              << "         [--env ring|figure_eight|both] [--out DIR] [--ablation] [--smoke]\n";
+              << "         [--env ring|figure_eight|both] [--out DIR] [--ablation] [--trace DIR] [--smoke]\n";
     std::exit(2);
 }
 
@@ -91,6 +100,7 @@ Options parse(int argc, char** argv) {
         {"--figure-eight-teacher", text(o.figure_eight_teacher)},
         {"--env", text(o.env)},
         {"--out", text(o.out)},
+        {"--trace", text(o.trace)},
         {"--seeds", count(o.seeds)},
         {"--teacher-steps", count(o.teacher_steps)},
         {"--iterations", count(o.iterations)},
@@ -121,6 +131,7 @@ Options parse(int argc, char** argv) {
         o.iterations = 2;
         o.episodes = 1;
         o.horizon = 100;
+        if (o.trace.empty()) o.trace = o.out / "trace";
     }
     return o;
 }
@@ -176,15 +187,39 @@ Scenario configure(Scenario sc, const Options& o, bool idm_only) {
     return sc;
 }
 
+// Runs the evaluation seeds; with a non-empty `trace`, the first seed's episode also writes every
+// vehicle's speed at every step there (t, vehicle, v, controlled).
 template <class Env, class MakeController>
 Row evaluate(const std::string& env_name, const std::string& method, Env& env, const Options& o,
-             MakeController&& make_controller) {
+             MakeController&& make_controller, const std::filesystem::path& trace = {}) {
     Row row{env_name, method, {}};
     for (std::size_t k = 0; k < o.seeds; ++k) {
         auto controller = make_controller();
-        row.runs.push_back(traad::run_episode(env, traad::EnvRandom::derive_seed(1'000'000, k), controller));
+        const std::uint64_t seed = traad::EnvRandom::derive_seed(1'000'000, k);
+        if (k > 0 || trace.empty()) {
+            row.runs.push_back(traad::run_episode(env, seed, controller));
+            continue;
+        }
+        std::filesystem::create_directories(trace.parent_path());
+        std::ofstream csv(trace);
+        csv << "t,vehicle,v,controlled\n";
+        const std::size_t c = env.settings().controlled;
+        char line[96];
+        row.runs.push_back(traad::run_episode(env, seed, controller, [&](const traad::StepResult& r) {
+            for (std::size_t i = 0; i < r.info.state.size(); ++i) {
+                std::snprintf(line, sizeof line, "%.2f,%zu,%.4f,%d\n", r.info.time, i, r.info.state.v[i], i == c ? 1 : 0);
+                csv << line;
+            }
+        }));
+        if (!csv) throw std::runtime_error("cannot write " + trace.string());
+        std::printf("%s: %s, seed %zu: speed trace in %s\n", env_name.c_str(), method.c_str(), k, trace.string().c_str());
     }
     return row;
+}
+
+// The speed trace file of `method` ("baseline", "traad") in --trace's directory; empty without it.
+std::filesystem::path trace_file(const Options& o, const std::string& env_name, const std::string& method) {
+    return o.trace.empty() ? std::filesystem::path{} : o.trace / (env_name + "_" + method + ".trace.csv");
 }
 
 // What the students see: own speed, gap, closing speed and 3 previous readings (12 values).
@@ -219,7 +254,8 @@ std::vector<Row> baseline_rows(const std::string& name, const Scenario& scenario
     std::printf("%s: baseline student cloned from the IDM expert on %zu states\n", name.c_str(), data.size());
     traad::save_student(o.out / (name + "_baseline.student.txt"), traad::SavedStudent{baseline, student_observation});
     rows.push_back(evaluate(name, "baseline student (IDM clone)", env, o,
-                            [&] { return traad::StudentController(env, baseline, student_observation); }));
+                            [&] { return traad::StudentController(env, baseline, student_observation); },
+                            trace_file(o, name, "baseline")));
     return rows;
 }
 
@@ -271,7 +307,8 @@ std::vector<Row> teacher_rows(const std::string& name, const std::string& tag, c
                     it.disagreement, 100.0 * it.supervised_share, it.dataset_size, it.fit.last_epoch_loss);
     traad::save_student(o.out / (name + "_" + file_tag + "_traad.student.txt"), traad::SavedStudent{student, student_observation});
     rows.push_back(evaluate(name, "TrAAD student (" + tag + ")", env, o,
-                            [&] { return traad::StudentController(env, student, student_observation); }));
+                            [&] { return traad::StudentController(env, student, student_observation); },
+                            tag == "phase 1" ? trace_file(o, name, "traad") : std::filesystem::path{}));
     return rows;
 }
 
