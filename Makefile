@@ -8,6 +8,8 @@
 #   make validation      as test-sumo, then regenerate docs/validation.md and its figure
 #   make reproduce-rl    deps, Release build, the phase-1 sweep of docs/reproduction.md (PPO/TRPO vs
 #                        DiffPPO/DiffTRPO, 10 seeds, JOBS at a time) -> out/rl/, its figure and tables
+#   make reproduce-distill  deps, Release build, phase 2 of docs/distillation.md from the sweep's
+#                        teachers in RL_DIR (out/rl): table, ablation, speed figures (a few minutes)
 #   make bench           deps (+ python3-torch), Release -march=native build of bench/, then
 #                        bench/run.sh <build dir>: JSON in bench/results/, docs/benchmarks.md and
 #                        docs/img/ regenerated (BENCH_QUICK=1 make bench for a short run)
@@ -32,12 +34,14 @@ DEMO           ?= ring_waves
 DEMO_ARGS      ?=
 # After the demo: about a minute of DiffPPO on the ring (examples/figure_eight_rl.cpp, docs/reproduction.md).
 DEMO_RL_ARGS   ?= --env ring --reward desired --target 5 --algo ppo --delta 0.1 --steps 100000 --out out/demo_rl
+# Where reproduce-distill finds the phase-1 sweep (reproduce-rl's out/rl).
+RL_DIR         ?= out/rl
 
 .DEFAULT_GOAL := help
-.PHONY: help deps configure build demo test reproduce-rl configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
+.PHONY: help deps configure build demo test reproduce-rl reproduce-distill configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
 
 help:
-	@sed -n '3,15p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,17p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -63,6 +67,10 @@ test: build
 reproduce-rl: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target figure_eight_rl
 	/usr/bin/python3 examples/figure_eight_rl.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS)
+
+reproduce-distill: configure
+	$(CMAKE) --build $(BUILD) -j $(JOBS) --target traffic_aware_distill
+	/usr/bin/python3 examples/traffic_aware_distill.py --bin $(abspath $(BUILD))/examples/traffic_aware_distill --rl-dir $(RL_DIR)
 
 test-sumo: build
 	./scripts/install-deps.sh --sumo

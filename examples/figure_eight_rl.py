@@ -15,9 +15,10 @@ import csv
 import math
 import os
 import subprocess
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
+
+from generated_section import replace_generated
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STEPS = 150_000
@@ -194,15 +195,7 @@ def plot(args):
                          f"{100 * (fuel / idm_fuel - 1):+.0f} % | {sum(int(e['collision']) for e in ev)} |")
         lines.append("| Stern et al. 2018 (field) | | | about −80 % | | about −40 % | |")
 
-    doc = os.path.join(ROOT, "docs", "reproduction.md")
-    text = open(doc).read()
-    if BEGIN not in text or END not in text:
-        sys.exit(f"{doc} lacks the generated-section markers")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    with open(doc, "w") as f:
-        f.write(head + BEGIN + "\n" + "\n".join(lines) + "\n" + END + tail)
-    print(f"updated {doc}")
+    replace_generated(os.path.join(ROOT, "docs", "reproduction.md"), BEGIN, END, lines)
 
 
 def main():
