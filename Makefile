@@ -32,7 +32,7 @@ CMAKE_ARGS     ?=
 CTEST_ARGS     ?=
 DEMO           ?= ring_waves
 DEMO_ARGS      ?=
-# After the demo: about a minute of DiffPPO on the ring (examples/figure_eight_rl.cpp, docs/reproduction.md).
+# After the demo: under a minute of DiffPPO on the ring, ungated (examples/figure_eight_rl.cpp, README.md).
 DEMO_RL_ARGS   ?= --env ring --reward desired --target 5 --algo ppo --delta 0.1 --steps 100000 --out out/demo_rl
 # Where reproduce-distill finds the phase-1 sweep (reproduce-rl's out/rl).
 RL_DIR         ?= out/rl
