@@ -142,39 +142,109 @@ def rollout_section(roll, torch) -> list[str]:
     return out
 
 
+# The pairs of docs/benchmarks.md's SUMO table: (label, SUMO's model, traad's JSON key prefix).
+SUMO_ROWS = [("IDM: traad Euler (Idm + ExplicitEuler)", "idm", "euler"),
+             ("IDM: traad SUMO-compatible (SumoIdm + SumoEuler)", "idm", "sumo"),
+             ("Krauss σ = 0: traad Krauss + MapStep", "krauss", "krauss")]
+SUMO_TARGET, SUMO_TARGET_N = 1000.0, 1000  # issue 3: >= 1000x SUMO's vehicle-updates/s at N = 1000
+
+
+def sumo_rates(case, sumo_model, traad_key):
+    """(SUMO wall, SUMO CPU, traad wall, traad CPU) vehicle-steps per second of one row, or None."""
+    if sumo_model == "idm":
+        sumo = (case["sumo_updates_per_s"], case["sumo_updates_per_cpu_s"])
+    elif "sumo_krauss" in case:
+        sumo = (case["sumo_krauss"]["updates_per_s"], case["sumo_krauss"]["updates_per_cpu_s"])
+    else:
+        return None
+    key = f"traad_{traad_key}_steps_per_s"
+    if key not in case:
+        return None
+    return sumo + (case[key], case[f"traad_{traad_key}_steps_per_cpu_s"])
+
+
 def sumo_section(path: pathlib.Path) -> list[str]:
     """docs/benchmarks.md's comparison with SUMO, from bench/sumo_throughput.py's JSON."""
     data = json.loads(path.read_text())
+    load = data["machine"].get("load_average_1min", [])
     out = [
         "## traad and SUMO on the same rings (`bench/sumo_throughput.cpp`, `bench/sumo_throughput.py`)",
         "",
-        "N vehicles on a ring at the Sugiyama density (260 m per 22 vehicles), FLOW's IDM, dt = 0.1 s,",
-        "the same initial state (evenly spaced, nudged, from rest). SUMO: `sumo -c ring.sumocfg` from",
-        "the command line, no output files, the ring split into edges of about 25 vehicles; its rate is",
-        "the difference of two runs (S and 3S steps) over 2S·N, so loading and insertion drop out.",
-        "traad: one step of the running simulation per iteration (Google Benchmark), `euler` = Idm +",
-        "ExplicitEuler, `SUMO-compatible` = SumoIdm + SumoEuler (SUMO's arithmetic, `pow` included).",
-        f"Measured in one run of `bench/sumo_throughput.py` with {data['sumo_version']}"
+        "N vehicles on a ring at the Sugiyama density (260 m per 22 vehicles), dt = 0.1 s, the same",
+        "initial state (evenly spaced, nudged, from rest), two models with the same parameters in both",
+        "simulators: FLOW's IDM (lane speed 30 m/s) and SUMO's Krauss with σ = 0 and SUMO 1.15's",
+        "passenger car (a = 2.6 m/s², b = 4.5 m/s², b_e = 9 m/s², τ = 1 s, s0 = 2.5 m, l = 5 m, lane",
+        "speed = v_max = 13.89 m/s: traad's `KraussParameters<>::deterministic()`). SUMO: `sumo -c",
+        "ring.sumocfg` from the command line, no output files, the ring split into edges of about 25",
+        "vehicles; its rate is the difference of two runs (S and 3S steps) over 2S·N, so loading and",
+        "insertion drop out; every run is checked to end with all N vehicles running, none teleported",
+        "and no collision. traad: one step of the running simulation per iteration (Google Benchmark),",
+        "`Euler` = Idm + ExplicitEuler, `SUMO-compatible` = SumoIdm + SumoEuler (SUMO's arithmetic, `pow`",
+        "included), `Krauss` = Krauss (σ = 0) + MapStep (SUMO's Krauss; `bench_sumo_throughput` is built",
+        "with -fno-math-errno -fno-trapping-math, which lets it vectorise). Both IDM variants are paired",
+        "with SUMO's IDM, traad's Krauss with SUMO's Krauss.",
+        f"Measured in one run of `{data.get('command', 'bench/sumo_throughput.py')}` with {data['sumo_version']}"
         + (" (--quick)" if data.get("quick") else "") + f", {data.get('date', '?')}, on "
         f"{data['machine']['cpu']} ({data['machine']['cores']} cores; 1-minute load average "
-        + " → ".join(f"{x:.1f}" for x in data["machine"].get("load_average_1min", [])) + ").",
+        + (" → ".join(f"{x:.1f}" for x in load) if load else "not recorded") + "). To refresh only this section",
+        "(about 5 minutes; `bench/run.sh` runs it too when `sumo` is installed):",
         "",
-        "Vehicle-steps per second of wall time (traad: real time), and the ratio to SUMO:",
+        "    cmake --build <bench build> -j 1 --target bench_sumo_throughput",
+        "    /usr/bin/python3 bench/sumo_throughput.py <bench build>     # writes bench/results/sumo_comparison.json",
+        "    python3 bench/report.py bench/results docs/benchmarks.md",
         "",
-        "| N | edges | SUMO | traad Euler IDM | × SUMO | traad SUMO-compatible IDM | × SUMO |",
-        "|---|---|---|---|---|---|---|",
+        "Vehicle-steps per second of wall time (traad: real time) and of CPU time (SUMO: user + system",
+        "time of the `sumo` process; traad: CPU time, which a loaded machine disturbs less), and the",
+        "ratios traad / SUMO:",
+        "",
+        "| model | N | edges | SUMO, wall | traad, wall | × SUMO, wall | SUMO, CPU | traad, CPU | × SUMO, CPU |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
+    at_target = []
+    for label, sumo_model, traad_key in SUMO_ROWS:
+        for c in data["cases"]:
+            r = sumo_rates(c, sumo_model, traad_key)
+            if r is None:
+                continue
+            sw, sc, tw, tc = r
+            out.append(f"| {label} | {c['vehicles']} | {c['edges']} ({c['vehicles_per_edge']:.0f} per edge) | "
+                       f"{sw:.3g} | {tw:.3g} | {tw / sw:.0f} | {sc:.3g} | {tc:.3g} | {tc / sc:.0f} |")
+            if c["vehicles"] == SUMO_TARGET_N:
+                at_target.append((label, tw / sw, tc / sc, 1e9 / tc, 1e9 / sc))
+    if at_target:
+        out += ["", f"Issue 3's target is at least {SUMO_TARGET:.0f}× SUMO's vehicle-updates per second on one core at "
+                f"N = {SUMO_TARGET_N}. In this run:", ""]
+        for label, wall, cpu, ns, sumo_ns in at_target:
+            worst = min(wall, cpu)
+            verdict = ("met" if worst >= SUMO_TARGET else
+                       f"missed by a factor {SUMO_TARGET / worst:.1f}" if max(wall, cpu) < SUMO_TARGET else
+                       f"met by one measure only (missed by a factor {SUMO_TARGET / worst:.1f} by the other)")
+            out.append(f"- {label}: ×{wall:.0f} (wall), ×{cpu:.0f} (CPU): {verdict}; "
+                       f"{ns:.2f} ns of CPU per vehicle-step against SUMO's {sumo_ns:.0f} ns.")
+    per = {}
     for c in data["cases"]:
-        out.append(f"| {c['vehicles']} | {c['edges']} ({c['vehicles_per_edge']:.0f} per edge) | "
-                   f"{c['sumo_updates_per_s']:.3g} | {c['traad_euler_steps_per_s']:.3g} | {c['ratio_euler']:.0f} | "
-                   f"{c['traad_sumo_steps_per_s']:.3g} | {c['ratio_sumo']:.0f} |")
-    out += ["", "The same by CPU time (SUMO: user + system time of the `sumo` process; traad: CPU time),",
-            "which a loaded machine disturbs less:", "",
-            "| N | SUMO | traad Euler IDM | × SUMO | traad SUMO-compatible IDM | × SUMO |",
-            "|---|---|---|---|---|---|"]
-    for c in data["cases"]:
-        out.append(f"| {c['vehicles']} | {c['sumo_updates_per_cpu_s']:.3g} | {c['traad_euler_steps_per_cpu_s']:.3g} | "
-                   f"{c['ratio_euler_cpu']:.0f} | {c['traad_sumo_steps_per_cpu_s']:.3g} | {c['ratio_sumo_cpu']:.0f} |")
+        for _, sumo_model, traad_key in SUMO_ROWS:
+            r = sumo_rates(c, sumo_model, traad_key)
+            if r is not None:
+                per[(traad_key, c["vehicles"])] = 1e9 / r[3]
+    if all((k, n) in per for k in ("krauss", "sumo", "euler") for n in (1000, 100000)):
+        out += ["", "What limits the Krauss and SUMO-compatible rows (a `perf record` of `bench_sumo_throughput`,",
+                "GCC 12 with -march=native on this machine, 2026-12-17; the VM exposes no hardware counters, so",
+                "no cache-miss or IPC figures):", "",
+                f"- Krauss costs {per[('krauss', 1000)]:.1f} ns of CPU per vehicle-step at N = 1000 and "
+                f"{per[('krauss', 100000)]:.1f} ns at N = 100000: not memory-bound (its 6 arrays of doubles are",
+                "  4.8 MB at N = 100000, and the explicit-Euler IDM, which reads and writes the same arrays, takes",
+                f"  {per[('euler', 100000)]:.2f} ns there). The loop vectorises (AVX-512, 8 vehicles per iteration), but it is branch-free, so",
+                "  every candidate of SUMO's speed (the safe speed, the emergency refinement's b₁ and b₂, the",
+                "  deceleration bounds) is computed for every vehicle: 16 divisions and 2 square roots per vehicle,",
+                "  plus the mask arithmetic of the selects. The divider, not memory, sets the time. Divisions",
+                "  by the step's constants (dt, b dt) could become multiplications, at the price of SUMO's rounding",
+                "  in the last bit.",
+                f"- The SUMO-compatible IDM costs {per[('sumo', 1000)]:.0f} ns per vehicle-step at N = 1000 "
+                f"({per[('sumo', 100000)]:.0f} ns at N = 100000): it does not vectorise (GCC 12: the",
+                "  sub-step loops of the follow and free speeds inside the vehicle loop), and a quarter of its time",
+                "  is in libm's scalar `pow` ((v/v0)^δ, which SUMO computes with `pow` even for δ = 4).",
+                ]
     return out
 
 

@@ -46,6 +46,16 @@ else
   echo "== traci (sumo-tools) not installed: skipping the TraCI baseline"
 fi
 
+# traad against SUMO from the command line on the same rings, IDM and Krauss (sumo, netconvert).
+if command -v sumo >/dev/null && command -v netconvert >/dev/null && [ -x "$build/bench/sumo_throughput" ]; then
+  echo "== sumo_throughput.py"
+  quick_flag=""
+  [ "${BENCH_QUICK:-0}" = 1 ] && quick_flag="--quick"
+  /usr/bin/python3 "$here/sumo_throughput.py" "$build" --out "$results/sumo_comparison.json" $quick_flag
+else
+  echo "== sumo/netconvert not installed: skipping the SUMO comparison"
+fi
+
 /usr/bin/python3 "$here/plot_runtime.py" "$results" "$here/../docs/img"
 /usr/bin/python3 "$here/report.py" "$results" "$here/../docs/benchmarks.md"
 if [ -f "$results/cvodes.json" ]; then

@@ -1,6 +1,7 @@
 // Forward throughput of traad on the ring scenarios that bench/sumo_throughput.py also runs in
-// SUMO: N vehicles at the Sugiyama density (260 m per 22 vehicles), FLOW's IDM, from the same
-// initial state (evenly spaced, nudged, from rest), dt = 0.1 s.
+// SUMO: N vehicles at the Sugiyama density (260 m per 22 vehicles), from the same initial state
+// (evenly spaced, nudged, from rest), dt = 0.1 s; FLOW's IDM (SUMO's carFollowModel="IDM") and
+// SUMO's Krauss with σ = 0 (carFollowModel="Krauss" sigma="0", the same passenger-car values).
 //
 //   euler  the paper's explicit Euler with traad's IDM (Idm + ExplicitEuler)
 //   sumo   SUMO 1.15's IDM and update, operation for operation (SumoIdm + SumoEuler, K = 1)
