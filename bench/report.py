@@ -211,14 +211,21 @@ def sumo_section(path: pathlib.Path) -> list[str]:
                        f"{sw:.3g} | {tw:.3g} | {tw / sw:.0f} | {sc:.3g} | {tc:.3g} | {tc / sc:.0f} |")
             if c["vehicles"] == SUMO_TARGET_N:
                 at_target.append((label, tw / sw, tc / sc, 1e9 / tc, 1e9 / sc))
+    cores = data["machine"].get("cores") or 1
+    if load and max(load) > cores:
+        out += ["", f"The machine was shared during this run (the load average reached {max(load):.1f} on {cores} cores: "
+                "other work compiled beside it), which slows SUMO's runs by wall time more than by CPU time and",
+                "makes SUMO's rate differ from N to N more than its own work does; read the CPU-time columns."]
     if at_target:
         out += ["", f"Issue 3's target is at least {SUMO_TARGET:.0f}× SUMO's vehicle-updates per second on one core at "
                 f"N = {SUMO_TARGET_N}. In this run:", ""]
         for label, wall, cpu, ns, sumo_ns in at_target:
-            worst = min(wall, cpu)
-            verdict = ("met" if worst >= SUMO_TARGET else
-                       f"missed by a factor {SUMO_TARGET / worst:.1f}" if max(wall, cpu) < SUMO_TARGET else
-                       f"met by one measure only (missed by a factor {SUMO_TARGET / worst:.1f} by the other)")
+            if min(wall, cpu) >= SUMO_TARGET:
+                verdict = "met"
+            elif max(wall, cpu) < SUMO_TARGET:
+                verdict = f"missed by a factor {SUMO_TARGET / wall:.1f} (wall) or {SUMO_TARGET / cpu:.1f} (CPU)"
+            else:
+                verdict = f"met by one measure only (missed by a factor {SUMO_TARGET / min(wall, cpu):.1f} by the other)"
             out.append(f"- {label}: ×{wall:.0f} (wall), ×{cpu:.0f} (CPU): {verdict}; "
                        f"{ns:.2f} ns of CPU per vehicle-step against SUMO's {sumo_ns:.0f} ns.")
     per = {}
@@ -232,18 +239,19 @@ def sumo_section(path: pathlib.Path) -> list[str]:
                 "GCC 12 with -march=native on this machine, 2026-12-17; the VM exposes no hardware counters, so",
                 "no cache-miss or IPC figures):", "",
                 f"- Krauss costs {per[('krauss', 1000)]:.1f} ns of CPU per vehicle-step at N = 1000 and "
-                f"{per[('krauss', 100000)]:.1f} ns at N = 100000: not memory-bound (its 6 arrays of doubles are",
-                "  4.8 MB at N = 100000, and the explicit-Euler IDM, which reads and writes the same arrays, takes",
-                f"  {per[('euler', 100000)]:.2f} ns there). The loop vectorises (AVX-512, 8 vehicles per iteration), but it is branch-free, so",
+                f"{per[('krauss', 100000)]:.1f} ns at N = 100000:",
+                "  not memory-bound (its 6 arrays of doubles are 4.8 MB at N = 100000, and the explicit-Euler IDM,",
+                f"  which reads and writes the same arrays, takes {per[('euler', 100000)]:.2f} ns there). The loop vectorises (AVX-512, 8 vehicles per iteration), but it is branch-free, so",
                 "  every candidate of SUMO's speed (the safe speed, the emergency refinement's b₁ and b₂, the",
                 "  deceleration bounds) is computed for every vehicle: 16 divisions and 2 square roots per vehicle,",
-                "  plus the mask arithmetic of the selects. The divider, not memory, sets the time. Divisions",
+                "  plus the mask arithmetic of the selects: most likely the divider, not memory, sets the time. Divisions",
                 "  by the step's constants (dt, b dt) could become multiplications, at the price of SUMO's rounding",
                 "  in the last bit.",
                 f"- The SUMO-compatible IDM costs {per[('sumo', 1000)]:.0f} ns per vehicle-step at N = 1000 "
-                f"({per[('sumo', 100000)]:.0f} ns at N = 100000): it does not vectorise (GCC 12: the",
-                "  sub-step loops of the follow and free speeds inside the vehicle loop), and a quarter of its time",
-                "  is in libm's scalar `pow` ((v/v0)^δ, which SUMO computes with `pow` even for δ = 4).",
+                f"({per[('sumo', 100000)]:.0f} ns at N = 100000):",
+                "  it does not vectorise (GCC 12: the sub-step loops of the follow and free speeds inside the",
+                "  vehicle loop), and a quarter of its time is in libm's scalar `pow` ((v/v0)^δ, which SUMO",
+                "  computes with `pow` even for δ = 4).",
                 ]
     return out
 
