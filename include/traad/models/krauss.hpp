@@ -75,10 +75,15 @@
 /// continuous across their jumps (h(n+1) − h(n) = B (n dt + τ)), so those are kinks too. The
 /// refinement's switch (D = b + ε) is a small jump (at most ε dt in v'), not only a kink.
 ///
-/// The update has no branch (every case is a select) and n, m come from integer conversion
-/// rather than std::floor / std::trunc (library calls without SSE4.1). GCC 12 vectorises the
-/// double loop with -fno-math-errno -fno-trapping-math (the errno handling of sqrt and the
-/// possible trap of a float-to-integer conversion otherwise keep it scalar).
+/// The update has no branch (every case is a select, each testing a comparison of values, not
+/// an enum) and n, m come from std::floor / std::trunc where SSE4.1 makes them one instruction,
+/// else from integer conversion (they would be library calls). GCC 12 vectorises the double
+/// loop with -fno-math-errno -fno-trapping-math (the errno handling of sqrt and the possible
+/// trap of a float-to-integer conversion otherwise keep it scalar). It is arithmetic-bound:
+/// the step constants' reciprocals (1/B, 8 dt/B, 1/(2 dt), 1/dt, 1/(2b)) are loop invariants,
+/// hoisted, so a vehicle costs two divisions ((G − h)/(n dt + τ) and b_req, whose two cases
+/// share one) and one square root; the discriminant and h are factored to a few fused
+/// multiply-adds.
 
 #include <array>
 #include <cmath>
@@ -136,6 +141,24 @@ namespace detail {
 /// discrete-time formula, or a free road (G = +∞, no constraint).
 enum class SafeBranch { no_room, exact, unconstrained };
 
+/// ⌊x⌋ and x rounded toward zero for the whole steps n and m: std::floor / std::trunc where
+/// they are one instruction (SSE4.1), else by integer conversion (`floor_clamped`,
+/// `trunc_clamped`: no library call, still vectorisable). Equal for |x| <= 2^52.
+inline double krauss_floor(double x) {
+#if defined(__SSE4_1__)
+    return std::floor(x);
+#else
+    return floor_clamped(x);
+#endif
+}
+inline double krauss_trunc(double x) {
+#if defined(__SSE4_1__)
+    return std::trunc(x);
+#else
+    return trunc_clamped(x);
+#endif
+}
+
 /// The safe speed and the pieces its derivatives need.
 template <class R>
 struct KraussSafeSpeed {
@@ -184,28 +207,35 @@ struct KraussKernel {
     KraussSafeSpeed<promote_t<S, T>> safe_speed(const S& gap, const S& v_lead, double dt) const {
         using R = promote_t<S, T>;
         const T B = decel * dt;
-        // SUMO's brakeGap(v_l, b, 0) with int() truncation for the whole steps m.
-        const double m = detail::trunc_clamped(value_of(v_lead) / value_of(B));
-        const R brake_gap = dt * (m * v_lead - B * m * (m + 1.0) / 2.0);
-        const R G = gap - min_gap + brake_gap - numerical_eps;
-        const double g = value_of(G);
-        const SafeBranch branch = !(g > 0.0) ? SafeBranch::no_room
-                                  : g < std::numeric_limits<double>::infinity() ? SafeBranch::exact
-                                                                                : SafeBranch::unconstrained;
-        // n is a whole number of steps: computed on values (its derivative is zero). The
-        // discriminant is (2τ − dt)² + 8 dt G / B >= 0; the max only absorbs rounding. Off the
-        // exact branch n is computed for G = 0 (n = 0) and the formula's result is discarded:
-        // no branch in the loop, so the double case vectorises, and no NaN is ever formed.
-        const double g_exact = branch == SafeBranch::exact ? g : 0.0;
         const double b_dt = value_of(B);
+        // SUMO's brakeGap(v_l, b, 0) with int() truncation for the whole steps m, factored:
+        // dt (m v_l − B m (m + 1)/2) = m (dt v_l − ½ B dt (m + 1)).
+        const double m = krauss_trunc(value_of(v_lead) * (1.0 / b_dt));
+        const T half_b_dt2 = 0.5 * B * dt;
+        const R brake_gap = m * (v_lead * dt - half_b_dt2 * (m + 1.0));
+        const R G = gap - (min_gap + numerical_eps) + brake_gap;
+        const double g = value_of(G);
+        // The selects below test g itself, not `branch`: a select on the enum does not vectorise
+        // well (GCC rebuilds its mask lane by lane in general-purpose registers).
+        const bool room = g > 0.0;
+        const bool exact_branch = room && g < std::numeric_limits<double>::infinity();
+        const SafeBranch branch = !room ? SafeBranch::no_room
+                                  : exact_branch ? SafeBranch::exact
+                                                 : SafeBranch::unconstrained;
+        // n is a whole number of steps: computed on values (its derivative is zero). The
+        // discriminant dt² + 4 (dt (2G/B − τ) + τ²) is (2τ − dt)² + 8 dt G / B, >= 0 as computed
+        // (G >= 0 there), and n = ⌊½ − τ/dt + √disc / (2 dt)⌋. Off the exact branch n is
+        // computed for G = 0 (n = 0) and the formula's result is discarded: no branch in the
+        // loop, so the double case vectorises, and no NaN is ever formed. The step constants
+        // (1/B, 8 dt/B, 1/(2 dt), ...) are loop invariants: hoisted, they leave one division.
+        const double g_exact = exact_branch ? g : 0.0;
         const double t = value_of(tau);
-        const double disc = detail::max_of(0.0, dt * dt + 4.0 * (dt * (2.0 * g_exact / b_dt - t) + t * t));
-        const double n = detail::floor_clamped(0.5 - (t + std::sqrt(disc) * -0.5) / dt);
-        const R h(0.5 * n * (n - 1.0) * B * dt + n * B * tau);
+        const double disc = g_exact * (8.0 * dt / b_dt) + (2.0 * t - dt) * (2.0 * t - dt);
+        const double n = krauss_floor(std::sqrt(disc) * (0.5 / dt) + (0.5 - t / dt));
+        // h = ½ n (n − 1) B dt + n B τ = n (½ B dt n + B (τ − ½ dt))
+        const R h(n * (half_b_dt2 * n + B * (tau - 0.5 * dt)));
         const R exact = n * B + (G - h) / (n * dt + tau);
-        const R value = branch == SafeBranch::exact ? exact
-                        : branch == SafeBranch::no_room ? R{}
-                                                        : R(std::numeric_limits<double>::infinity());
+        const R value = exact_branch ? exact : !room ? R{} : R(std::numeric_limits<double>::infinity());
         return {value, G, h, n, m, branch};
     }
 
@@ -220,13 +250,17 @@ struct KraussKernel {
         const R g = gap - min_gap;
         const double gv = value_of(g);
         const R x0 = gv >= 0.0 ? v_safe : detail::max_of(R(v - emergency * dt), R{});
-        const R wanted = (v - x0) / dt;
+        const R wanted = (v - x0) * (1.0 / dt);
         const bool refine = value_of(decel) != value_of(emergency) && value_of(wanted) > value_of(decel) + numerical_eps;
         const R g_guarded = gv > 0.0 ? g : R(1.0);
-        const R leader_brake = 0.5 * v_lead * v_lead / decel;
-        const R b1 = 0.5 * v * v / (g_guarded + leader_brake);
-        const R b2 = 0.5 * (v * v - v_lead * v_lead) / g_guarded;
-        const R required = !(gv > 0.0) ? R(R{} + emergency) : value_of(b1) <= value_of(decel) ? b1 : b2;
+        const R leader_brake = v_lead * v_lead * (0.5 / decel);
+        const R e = g_guarded + leader_brake;
+        // b1 = v²/(2e) or b2 = (v² − v_l²)/(2g): the test b1 <= b on the numerator, one division.
+        const R half_v2 = 0.5 * (v * v);
+        const bool stop_behind = value_of(half_v2) <= value_of(decel) * value_of(e);
+        const R numerator = stop_behind ? half_v2 : R(0.5 * (v * v - v_lead * v_lead));
+        const R b_req = numerator / (stop_behind ? e : g_guarded);
+        const R required = !(gv > 0.0) ? R(R{} + emergency) : b_req;
         const R q = detail::min_of(detail::max_of(R(emergency_amplifier * required), R(R{} + decel)), wanted);
         const R x_refined = detail::max_of(R(v - q * dt), R{});
         return refine ? x_refined : x0;
@@ -289,15 +323,18 @@ private:
         stop_now.d[1] = R(1.0);
         if constexpr (P > 0) stop_now.d[be_] = R(-dt);
         const C x0 = gv >= 0.0 ? v_safe : pick_max(stop_now, zero);
-        C wanted{(v - x0.value) / dt};
-        for (std::size_t j = 0; j < wanted.d.size(); ++j) wanted.d[j] = ((j == 1 ? R(1.0) : R{}) - x0.d[j]) / dt;
+        const double inv_dt = 1.0 / dt;
+        C wanted{(v - x0.value) * inv_dt};
+        for (std::size_t j = 0; j < wanted.d.size(); ++j) wanted.d[j] = ((j == 1 ? R(1.0) : R{}) - x0.d[j]) * inv_dt;
         const bool refine = value_of(decel) != value_of(emergency) && value_of(wanted.value) > value_of(decel) + numerical_eps;
         if (!refine) return x0;
 
         const R g_guarded = gv > 0.0 ? g : R(1.0);
-        const R leader_brake = 0.5 * v_lead * v_lead / decel;
+        const R leader_brake = v_lead * v_lead * (0.5 / decel);
         const R e = g_guarded + leader_brake;
-        C b1{0.5 * v * v / e};
+        const R half_v2 = 0.5 * (v * v);
+        const bool stop_behind = value_of(half_v2) <= value_of(decel) * value_of(e);
+        C b1{half_v2 / e};
         b1.d[0] = -b1.value / e;
         b1.d[1] = v / e;
         b1.d[2] = -b1.value * (v_lead / decel) / e;
@@ -314,7 +351,7 @@ private:
             c_emergency.d[be_] = R(1.0);
             c_decel.d[b_] = R(1.0);
         }
-        const C required = !(gv > 0.0) ? c_emergency : value_of(b1.value) <= value_of(decel) ? b1 : b2;
+        const C required = !(gv > 0.0) ? c_emergency : stop_behind ? b1 : b2;
         C amplified{emergency_amplifier * required.value};
         for (std::size_t j = 0; j < amplified.d.size(); ++j) amplified.d[j] = emergency_amplifier * required.d[j];
         const C q = pick_min(pick_max(amplified, c_decel), wanted);
