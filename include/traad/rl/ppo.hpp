@@ -16,7 +16,8 @@
 /// term is the smaller (or ρ is inside the clip range), 0 where the clip is active. Diagnostics
 /// as CleanRL: approx KL = mean((ρ − 1) − log ρ), the clip fraction, entropy, explained
 /// variance; the value loss is not clipped (SB3's default). Actor and critic are separate
-/// networks under one optimiser and one gradient-norm clip, as in CleanRL.
+/// networks under one gradient-norm clip, as in CleanRL; Adam is elementwise, so its two
+/// instances (one per network, stepped together) are CleanRL's one optimiser over [θ_π, θ_v].
 
 #include <algorithm>
 #include <cmath>
@@ -67,12 +68,9 @@ public:
     explicit Ppo(Env& env, PpoSettings settings = {})
         : settings_(validated(std::move(settings))),
           core_(env, settings_.common, "PpoSettings"),
-          optimizer_(static_cast<std::size_t>(core_.policy_parameters().size() + core_.critic_parameters().size()),
-                     AdamSettings{settings_.learning_rate, 0.9, 0.999, 1e-5}) {
-        const auto p = core_.policy_parameters().size();
-        const auto v = core_.critic_parameters().size();
-        parameters_.resize(p + v);
-        gradient_.resize(p + v);
+          policy_optimizer_(static_cast<std::size_t>(core_.policy_parameters().size()), adam_settings()),
+          critic_optimizer_(static_cast<std::size_t>(core_.critic_parameters().size()), adam_settings()) {
+        gradient_.resize(core_.policy_parameters().size() + core_.critic_parameters().size());
     }
 
     /// One iteration: rollout, GAE, epochs of minibatch updates. Returns its curve row.
@@ -81,7 +79,9 @@ public:
             if (settings_.anneal_learning_rate) {
                 const double progress = static_cast<double>(core_.env_steps() - settings_.common.steps_per_update) /
                                         static_cast<double>(settings_.common.total_steps);
-                optimizer_.set_learning_rate(std::max(1e-12, settings_.learning_rate * (1.0 - progress)));
+                const double lr = std::max(1e-12, settings_.learning_rate * (1.0 - progress));
+                policy_optimizer_.set_learning_rate(lr);
+                critic_optimizer_.set_learning_rate(lr);
             }
             update(stats);
         });
@@ -95,6 +95,8 @@ public:
     const OnPolicyCore<Env>& core() const noexcept { return core_; }
 
 private:
+    AdamSettings adam_settings() const { return AdamSettings{settings_.learning_rate, 0.9, 0.999, 1e-5}; }
+
     static PpoSettings validated(PpoSettings s) {
         s.validate();
         return s;
@@ -155,18 +157,14 @@ private:
                 // Critic on the minibatch's critic samples (the real ones unless train_critic).
                 const Eigen::Index critic_n = critic_count_;
                 if (critic_n > 0) {
-                    value_gradient_.setZero(v);
                     stats.value_loss = core_.value_loss(core_.critic_parameters(), mb_observations_.leftCols(critic_n),
-                                                        mb_returns_.head(critic_n), critic_ws_, value_gradient_);
-                    gradient_.tail(v) = settings_.value_coefficient * value_gradient_;
+                                                        mb_returns_.head(critic_n), critic_ws_, gradient_.tail(v));
+                    gradient_.tail(v) *= settings_.value_coefficient;
                 }
 
-                clip_gradient_norm(gradient_, settings_.max_grad_norm);
-                parameters_.head(p) = core_.policy_parameters();
-                parameters_.tail(v) = core_.critic_parameters();
-                optimizer_.step(parameters_, gradient_);
-                core_.policy_parameters() = parameters_.head(p);
-                core_.critic_parameters() = parameters_.tail(v);
+                clip_gradient_norm(gradient_, settings_.max_grad_norm);  // over [θ_π, θ_v] together
+                policy_optimizer_.step(core_.policy_parameters(), gradient_.head(p));
+                critic_optimizer_.step(core_.critic_parameters(), gradient_.tail(v));
             }
         }
         // Diagnostics over the whole batch with the final parameters.
@@ -203,11 +201,10 @@ private:
 
     PpoSettings settings_;
     OnPolicyCore<Env> core_;
-    Adam optimizer_;
+    Adam policy_optimizer_;
+    Adam critic_optimizer_;
 
-    Eigen::VectorXd parameters_;  // [θ_π, θ_v] for the one optimiser
-    Eigen::VectorXd gradient_;
-    Eigen::VectorXd value_gradient_;
+    Eigen::VectorXd gradient_;  // [∂L/∂θ_π, ∂L/∂θ_v] of a minibatch
     std::vector<std::size_t> order_;
     Eigen::MatrixXd mb_observations_;
     Eigen::MatrixXd mb_actions_;
