@@ -25,7 +25,6 @@
 
 #include "traad/env/environment.hpp"
 #include "traad/objectives/rewards.hpp"
-#include "traad/road/leaders.hpp"
 
 namespace traad {
 
@@ -51,7 +50,6 @@ EpisodeMetrics run_episode(Env& env, std::uint64_t seed, Controller&& controller
     const std::size_t c = env.settings().controlled;
     double sum_v = 0.0, sum_v2 = 0.0, distance = 0.0, fuel = 0.0, jerk = 0.0, samples = 0.0;
     double previous = r->info.applied_action;
-    Leaders<double> leaders;
     EpisodeMetrics m;
     while (env.running()) {
         r = &env.step(controller(*r));
@@ -71,8 +69,8 @@ EpisodeMetrics run_episode(Env& env, std::uint64_t seed, Controller&& controller
         m.collision = m.collision || r->info.collision;
         const double v_c = r->info.state.v[c];
         if (v_c > 0.1 && !r->info.collision) {
-            env.road().leaders(r->info.state, env.time(), leaders);
-            m.min_time_headway = std::min(m.min_time_headway, (leaders.spacing[c] - length) / v_c);
+            // The environment already holds the leaders of the state after this step.
+            m.min_time_headway = std::min(m.min_time_headway, (env.leaders().spacing[c] - length) / v_c);
         }
     }
     m.mean_speed = sum_v / samples;

@@ -255,6 +255,8 @@ public:
         if (!road_) throw std::logic_error("traad: TrafficEnv::road: no episode yet (call reset first)");
         return *road_;
     }
+    /// The road's leaders of the current state (`state()`), as the next step will use them.
+    const Leaders<double>& leaders() const noexcept { return leaders_; }
     /// Simulated time of the current state, s (t = 0 at the start of the warm-up).
     double time() const noexcept { return time_of(total_steps_); }
     /// Steps taken in this episode after the warm-up.
