@@ -41,12 +41,13 @@ public:
             detail::throw_invalid("RunningMeanStd::update", "batch.rows()", static_cast<double>(batch.rows()),
                                   std::to_string(mean_.size()) + " rows and at least one column");
         const double n = static_cast<double>(batch.cols());
-        const Eigen::VectorXd batch_mean = batch.rowwise().mean();
-        const Eigen::VectorXd batch_var = (batch.colwise() - batch_mean).array().square().rowwise().mean();
-        const Eigen::VectorXd delta = batch_mean - mean_;
+        // Scratch members: a per-step update of one observation does not allocate.
+        batch_mean_ = batch.rowwise().mean();
+        batch_var_ = (batch.colwise() - batch_mean_).array().square().rowwise().mean();
+        delta_ = batch_mean_ - mean_;
         const double total = count_ + n;
-        mean_ += delta * (n / total);
-        variance_ = (variance_ * count_ + batch_var * n + delta.cwiseAbs2() * (count_ * n / total)) / total;
+        mean_ += delta_ * (n / total);
+        variance_ = (variance_ * count_ + batch_var_ * n + delta_.cwiseAbs2() * (count_ * n / total)) / total;
         count_ = total;
     }
 
@@ -74,6 +75,7 @@ private:
     Eigen::VectorXd mean_;
     Eigen::VectorXd variance_;
     double count_ = 1e-4;
+    Eigen::VectorXd batch_mean_, batch_var_, delta_;
 };
 
 /// õ = clip((o − μ)/√(σ² + 10⁻⁸), ±clip) with running μ, σ² (file comment).
