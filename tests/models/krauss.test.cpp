@@ -402,6 +402,77 @@ TEST_CASE("Krauss through MapStep: every Jacobian policy agrees on rings and lan
     }
 }
 
+// A road that hands out prescribed leaders (spacing, leader speed), whatever the state: the
+// test below chooses each vehicle's situation directly.
+struct PrescribedLeaders {
+    traad::Leaders<double> given;
+    void leaders(const traad::TrafficState<double>&, double, traad::Leaders<double>& out) const { out = given; }
+};
+
+TEST_CASE("Krauss through MapStep: the common-branch pass gives next_speed's bits, refused vehicles included") {
+    // sample_points plus one vehicle for each case the common branch refuses (closer than s0,
+    // no room to brake, emergency refinement) or treats specially (free road, standstill snap),
+    // 909 vehicles in all: three full blocks of 256 and a partial one.
+    std::vector<Point> pts = sample_points(41, 300);
+    const double inf = std::numeric_limits<double>::infinity();
+    for (const Point special : {Point{15.0, 0.0, 3.0}, Point{5.0, 5.0, 1.0}, Point{5.0, 0.0, 0.0005},
+                                Point{10.0, 10.0, inf}, Point{0.0, 0.0, 2.5004}, Point{13.0, 2.0, 2.6},
+                                Point{0.0, 0.0, 0.0}, Point{20.0, 19.0, 2.5}, Point{8.0, 0.0, 6.0}})
+        pts.push_back(special);
+    const std::size_t n = pts.size();
+    auto same_bound = KraussParameters<>::deterministic();
+    same_bound.emergency_deceleration = same_bound.deceleration;  // b_e = b: never refines
+    for (const auto& p : {KraussParameters<>::deterministic(), same_bound}) {
+        const Krauss<> krauss{p};
+        for (const double dt : {0.1, 1.0}) {
+            CAPTURE(dt);
+            PrescribedLeaders road;
+            road.given.resize(n);
+            traad::TrafficState<double> in(n);
+            for (std::size_t i = 0; i < n; ++i) {
+                road.given.spacing[i] = pts[i].gap + p.length;
+                road.given.v_lead[i] = pts[i].v_lead;
+                in.x[i] = 5000.0 - 7.0 * static_cast<double>(i);
+                in.v[i] = pts[i].v;
+            }
+            // Both paths are exercised: the common branch takes most vehicles, refuses some.
+            std::size_t refused = 0;
+            krauss.with_kernel([&](const auto& k) {
+                if constexpr (requires(double out) { k.common_speed(1.0, 1.0, 1.0, 1.0, 1.0, out); }) {
+                    for (std::size_t i = 0; i < n; ++i) {
+                        double v_safe = 0.0, room = 0.0, speed = 0.0;
+                        k.common_safe_speed(pts[i].gap, pts[i].v_lead, dt, v_safe, room);
+                        if (k.common_speed(pts[i].v, pts[i].gap, v_safe, room, dt, speed))
+                            CHECK(speed == k.next_speed(pts[i].v, pts[i].v_lead, pts[i].gap, dt, VehicleContext{0.0, i}));
+                        else
+                            ++refused;
+                    }
+                } else {
+                    FAIL("Krauss with sigma = 0 has no common branch");
+                }
+            });
+            CHECK(refused >= 4);
+            CHECK(refused < n / 2);
+
+            const traad::MapStep step{dt};
+            traad::Leaders<double> workspace;
+            traad::TrafficState<double> out;
+            step.advance(krauss, road, in, 2.0, out, workspace);
+            traad::TrafficState<double> in_place = in;
+            step.advance(krauss, road, in_place, 2.0, in_place, workspace);
+            for (std::size_t i = 0; i < n; ++i) {
+                CAPTURE(i);
+                const double gap = road.given.spacing[i] - p.length;  // as MapStep computes it
+                const double v_next = krauss.next_speed(pts[i].v, pts[i].v_lead, gap, dt, VehicleContext{2.0, i});
+                CHECK(out.v[i] == v_next);
+                CHECK(out.x[i] == in.x[i] + v_next * dt);
+                CHECK(in_place.v[i] == out.v[i]);
+                CHECK(in_place.x[i] == out.x[i]);
+            }
+        }
+    }
+}
+
 TEST_CASE("Krauss through MapStep: the parameter Jacobian equals dual parameters") {
     for (const double sigma : {0.0, 0.5}) {
         auto p = KraussParameters<>{};

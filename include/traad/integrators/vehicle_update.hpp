@@ -37,6 +37,20 @@ auto call_vehicle_step(const Integrator& g, const Kernel& k, const S& x, const S
         return g.vehicle_step(k, x, v, spacing, v_lead);
 }
 
+/// `g.vehicle_step` for vehicles 0..n−1 on plain arrays (x_out may be x, v_out may be v), at
+/// time t. The integrator and the kernel are copies: read through a reference, their constants
+/// could alias the output arrays and would be reloaded, not hoisted, in every iteration.
+template <class Integrator, class Kernel, class S>
+void each_vehicle(const Integrator g, const Kernel kernel, std::size_t n, double t, const S* x, const S* v,
+                  const S* spacing, const S* v_lead, S* x_out, S* v_out) {
+    TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+    for (std::size_t i = 0; i < n; ++i) {
+        const auto next = call_vehicle_step(g, kernel, x[i], v[i], spacing[i], v_lead[i], VehicleContext{t, i});
+        x_out[i] = next.x;
+        v_out[i] = next.v;
+    }
+}
+
 /// One step of every vehicle by `g.vehicle_step` from `in` at time t into `out` (which may alias
 /// `in`: the leaders are gathered first): the generic `advance` of every single-stage
 /// integrator, for any scalar S. The loop runs on plain arrays so the double case vectorises.
@@ -46,19 +60,9 @@ void advance_each_vehicle(const Integrator& g, const Model& model, const Road& r
     road.leaders(in, t, leaders);
     const std::size_t n = in.size();
     out.resize(n);
-    const S* x = in.x.data();
-    const S* v = in.v.data();
-    const S* v_lead = leaders.v_lead.data();
-    const S* spacing = leaders.spacing.data();
-    S* x_out = out.x.data();
-    S* v_out = out.v.data();
     model.with_kernel([&](const auto kernel) TRAAD_FLATTEN {
-        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-        for (std::size_t i = 0; i < n; ++i) {
-            const auto next = call_vehicle_step(g, kernel, x[i], v[i], spacing[i], v_lead[i], VehicleContext{t, i});
-            x_out[i] = next.x;
-            v_out[i] = next.v;
-        }
+        each_vehicle(g, kernel, n, t, in.x.data(), in.v.data(), leaders.spacing.data(), leaders.v_lead.data(),
+                     out.x.data(), out.v.data());
     });
 }
 

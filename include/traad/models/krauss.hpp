@@ -291,6 +291,39 @@ struct KraussKernel {
         }
     }
 
+    /// The common branch of `next_speed`, in two stages for integrators that run each over a
+    /// block of vehicles (`MapStep`): two short dependency chains (the square root and the
+    /// division are in the first) keep more vehicles in flight than one long one.
+    /// Stage 1: the safe speed v_safe (m/s, +∞ on a free road) and G, the distance available
+    /// for braking (m), from gap s (m) and leader speed v_l (m/s).
+    void common_safe_speed(double gap, double v_lead, double dt, double& v_safe, double& room) const
+        requires(!Dawdle && std::is_same_v<T, double>)
+    {
+        const auto sf = safe_speed(gap, v_lead, dt);
+        v_safe = sf.value;
+        room = sf.G;
+    }
+
+    /// Stage 2: where none of `next_speed`'s special cases applies — room to brake (G > 0), not
+    /// closer than s0 (g >= 0), no emergency refinement — v' in `speed` and true; false where
+    /// one applies (`speed` is then meaningless and `next_speed` gives v'). Where it returns
+    /// true, `speed` equals `next_speed`'s bit for bit: x = v_safe there, and since b_e >= b
+    /// the bounds reduce to v' = max(v_pos, max(0, v − b_e dt)) (v_pos >= max(0, v − b_e dt)
+    /// gives v_hi = v_pos; else v_hi = max(0, v − b_e dt)), then the snap to a standstill.
+    bool common_speed(double v, double gap, double v_safe, double room, double dt, double& speed) const
+        requires(!Dawdle && std::is_same_v<T, double>)
+    {
+        const double wanted = (v - v_safe) * (1.0 / dt);
+        // One comparison with a loop invariant (b = b_e never refines): a select on the
+        // invariant `decel != emergency` would keep GCC from vectorising the loop.
+        const double refine_above =
+            decel != emergency ? decel + numerical_eps : std::numeric_limits<double>::infinity();
+        const double v_pos = detail::min_of(detail::min_of(max_speed, v + accel * dt), v_safe);
+        const double v_hi = detail::max_of(v_pos, detail::max_of(0.0, v - emergency * dt));
+        speed = v_hi < standstill_speed * dt ? 0.0 : v_hi;
+        return room > 0.0 && gap - min_gap >= 0.0 && !(wanted > refine_above);
+    }
+
     /// v' and its hand-derived partials in gap, own speed and leader speed (file comment).
     template <class S>
     SpeedPartials<promote_t<S, T>> partials(const S& v, const S& v_lead, const S& gap, double dt,
