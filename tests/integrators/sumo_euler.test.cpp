@@ -1,13 +1,15 @@
 // SumoEuler with SumoIdm: the semi-implicit position update, the speed check, the five
 // Jacobian policies (Analytic = Dual = ColouredDual = DenseDual to 1e-12, FiniteDifference to
 // 1e-6) on rings and on the figure-eight, and Rollout gradients (state and the seven IDM
-// parameters) against forward-mode duals through the same rollout, with 1 and 4 sub-steps.
+// parameters) against forward-mode duals through the same rollout, with 1 and 4 sub-steps;
+// the step's kernel (K fixed at 1..4) against the model's run-time one, with both powers.
 
 #include <doctest/doctest.h>
 
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -119,10 +121,51 @@ TEST_CASE("SumoEuler: speed from the map, then x' = x + v' dt with the new speed
     static_assert(traad::SumoSpeedModel<SumoIdm<>>);
 }
 
+TEST_CASE("SumoEuler: the step's kernel (K fixed for 1..4, either power) gives the model's bits") {
+    // stepping -> K at dt = 0.1: 0.25 -> 1, 0.05 -> 2, 0.04 -> 3, 0.025 -> 4, 0.01 -> 10
+    for (bool libm : {false, true}) {
+        for (double stepping : {0.25, 0.05, 0.04, 0.025, 0.01}) {
+            CAPTURE(libm);
+            CAPTURE(stepping);
+            auto p = flow_with(stepping);
+            p.libm_power = libm;
+            const SumoIdm<> m{p};
+            auto sc = traad::test::random_scenario(64, 3);
+            sc.state.x[2] = sc.state.x[1] - 7.0;  // vehicle 2 closes in fast on a slow vehicle 1
+            sc.state.v[1] = 2.0;
+            sc.state.v[2] = 14.0;
+            const traad::RingRoad ring{sc.ring_length};
+            TrafficState<double> next, with_j;
+            traad::Leaders<double> l;
+            SumoEuler{0.1}.advance(m, ring, sc.state, 0.0, next, l);
+            for (std::size_t i = 0; i < sc.state.size(); ++i) {
+                REQUIRE(next.v[i] == m.next_speed(sc.state.v[i], l.v_lead[i], l.spacing[i] - 5.0, 0.1));
+                REQUIRE(next.x[i] == sc.state.x[i] + next.v[i] * 0.1);
+            }
+            StepJacobian<double> J;
+            traad::ParameterJacobian<double> P;
+            SumoEuler{0.1}.advance_with_jacobian(m, ring, sc.state, 0.0, with_j, l, J, &P);
+            CHECK(with_j.x == next.x);
+            CHECK(with_j.v == next.v);
+            for (std::size_t i = 0; i < sc.state.size(); ++i) {
+                const auto d = m.derivatives(sc.state.v[i], l.v_lead[i], l.spacing[i] - 5.0, 0.1, true);
+                REQUIRE(J.vv[i] == d.d_speed);
+                REQUIRE(J.vx[i] == -d.d_gap);
+                REQUIRE(J.lvv[i] == d.d_leader_speed);
+                REQUIRE(P.dv(static_cast<Eigen::Index>(i), 4) == d.d_parameters[4]);  // ∂/∂δ
+            }
+        }
+    }
+}
+
 TEST_CASE("SumoEuler: the Jacobian policies agree on rings and an open lane, 1 and 4 sub-steps") {
-    for (double stepping : {0.25, 0.025}) {
+    for (const auto& [stepping, libm] :
+         {std::pair{0.25, false}, std::pair{0.025, false}, std::pair{0.25, true}, std::pair{0.025, true}}) {
         CAPTURE(stepping);
-        const SumoIdm<> m{flow_with(stepping)};
+        CAPTURE(libm);
+        auto p = flow_with(stepping);
+        p.libm_power = libm;
+        const SumoIdm<> m{p};
         int fd_checked = 0;
         for (std::size_t n : {1u, 2u, 3u, 7u, 64u}) {
             for (unsigned seed = 1; seed <= 4; ++seed) {
@@ -177,9 +220,11 @@ constexpr int kDirections = 9;
 using D = traad::Dual<double, kDirections>;
 
 template <class Road>
-void check_rollout(const Road& road, const TrafficState<double>& s0, std::size_t steps, double stepping) {
+void check_rollout(const Road& road, const TrafficState<double>& s0, std::size_t steps, double stepping,
+                   bool libm_power = false) {
     const double dt = 0.1;
-    const auto p = flow_with(stepping);
+    auto p = flow_with(stepping);
+    p.libm_power = libm_power;
     const std::size_t n = s0.size();
     traad::RolloutOptions store;  // keep J_k: the test compares their leader graphs step by step
     store.store_jacobians = true;
@@ -204,6 +249,7 @@ void check_rollout(const Road& road, const TrafficState<double>& s0, std::size_t
     q.emergency_deceleration = p.emergency_deceleration;
     q.max_speed = p.max_speed;
     q.stepping = p.stepping;
+    q.libm_power = p.libm_power;
     const SumoIdm<D> model{q};
 
     std::array<TrafficState<double>, 2> u{TrafficState<double>(n), TrafficState<double>(n)};
@@ -259,5 +305,6 @@ TEST_CASE("Rollout VJP gradient = forward-mode duals with SumoEuler, on the ring
         auto f0 = road.evenly_spaced(14, 2.0);
         for (std::size_t i = 0; i < f0.size(); ++i) f0.x[i] += 0.4 * std::sin(1.7 * static_cast<double>(i));
         check_rollout(road, f0, 300, stepping);
+        check_rollout(ring, s0, 300, stepping, true);  // std::pow's power
     }
 }

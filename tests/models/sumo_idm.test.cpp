@@ -1,14 +1,18 @@
 // SumoIdm: SUMO 1.15's IDM speed map. The formula written out independently here for one
-// sub-step, SUMO's sub-step count, each branch of the speed finalisation, the hand-derived
+// sub-step and for K sub-steps (bit for bit, with either power), SUMO's sub-step count, the
+// correctly rounded x⁴ (exact cases, __float128) and `libm_power`, the step kernels with K fixed
+// at 1..4 against the run-time one, each branch of the speed finalisation, the hand-derived
 // derivatives against forward-mode duals (state and all seven parameters, 1e-12) and against
-// central differences (1e-6), and parameter validation.
+// central differences (1e-6), for K = 1, 3, 4 and both powers, and parameter validation.
 
 #include <doctest/doctest.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <random>
+#include <utility>
 
 #include <traad/autodiff/dual.hpp>
 #include <traad/models/concepts.hpp>
@@ -39,6 +43,23 @@ double sumo_reference_k1(double v, double vl, double gap, double v0, double T, d
     gap = std::max(0.001, gap);
     const double acc = a * (1.0 - std::pow(v / v0, 4.0) - (s * s) / (gap * gap));
     return std::max(0.0, v + acc * kDt);
+}
+
+// x^4 as the model takes it: std::pow (libm_power) or the correctly rounded x⁴.
+double power4(double x, bool libm) { return libm ? std::pow(x, 4.0) : traad::detail::quartic_rounded(x); }
+
+// SUMO's loop with K sub-steps at run time, written from the formula (docs/validation.md).
+double sumo_reference_loop(double u, double vl, double gap, int K, double dt, double v0, double T, double a,
+                           double b, double g0, bool libm) {
+    const double tsab = 2.0 * std::sqrt(a * b);
+    for (int k = 0; k < K; ++k) {
+        const double s = std::max(0.0, u * T + u * (u - vl) / tsab) + g0;
+        gap = std::max(0.001, gap);
+        const double acc = a * (1.0 - power4(u / v0, libm) - (s * s) / (gap * gap));
+        u = std::max(0.0, u + acc * dt / K);
+        gap = gap - std::max(0.0, (u - vl) * dt / K);
+    }
+    return std::max(0.0, u);
 }
 
 double finalised_reference(double v, double follow, double free, double v0, double a, double b, double be,
@@ -76,6 +97,109 @@ TEST_CASE("SumoIdm: with K = 1 the speed map is the formula, follow, free and fi
     }
 }
 
+TEST_CASE("SumoIdm: the δ = 4 power is x⁴ correctly rounded, within 1 ulp of std::pow") {
+    using traad::detail::quartic_rounded;
+    // Few mantissa bits (m < 2^13): x⁴ is a double, and the plain product is exact.
+    for (int m = 1; m < 8192; m += 7)
+        for (int e : {-60, -20, -13, -1, 0, 3, 40}) {
+            const double x = std::ldexp(static_cast<double>(m), e);
+            REQUIRE(quartic_rounded(x) == x * x * x * x);
+            REQUIRE(quartic_rounded(-x) == x * x * x * x);
+        }
+    CHECK(quartic_rounded(0.0) == 0.0);
+    CHECK(quartic_rounded(1.0) == 1.0);
+    CHECK(quartic_rounded(1e80) == std::numeric_limits<double>::infinity());  // overflow
+    CHECK(std::isnan(quartic_rounded(std::nan(""))));
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> U(0.0, 1.2);
+    int misrounded_by_pow = 0;
+    for (int k = 0; k < 400000; ++k) {
+        double x = U(rng);
+        if (k % 3 == 1) x = std::ldexp(x, -static_cast<int>(rng() % 200));  // small magnitudes
+        const double q = quartic_rounded(x);
+        // Dekker's split gives the fma's bits (the path a target without fma takes).
+        const double hi = x * x;
+        REQUIRE(traad::detail::square_error_split(x, hi) == std::fma(x, x, -hi));
+        REQUIRE(traad::detail::square_error_split(hi, hi * hi) == std::fma(hi, hi, -(hi * hi)));
+#if defined(__GNUC__) && !defined(__clang__) && defined(__SIZEOF_FLOAT128__)
+        const __float128 X = x;
+        REQUIRE(q == static_cast<double>(X * X * X * X));  // 113-bit products, then rounded once to double
+#endif
+        const double p = std::pow(x, 4.0);
+        REQUIRE((q == p || q == std::nextafter(p, 0.0) || q == std::nextafter(p, 2.0)));
+        misrounded_by_pow += q != p;
+    }
+    CAPTURE(misrounded_by_pow);
+    CHECK(misrounded_by_pow < 400000 / 200);  // glibc 2.36: about 0.08 %
+}
+
+TEST_CASE("SumoIdm: every path takes the same power; libm_power gives std::pow's bits") {
+    for (bool libm : {false, true}) {
+        CAPTURE(libm);
+        auto p = SumoIdmParameters<>::flow();
+        p.libm_power = libm;
+        const SumoIdm<> m{p};
+        std::mt19937_64 rng(9);
+        std::uniform_real_distribution<double> U(0.0, 1.2);
+        for (int k = 0; k < 20000; ++k) {
+            const double x = U(rng);
+            const double expected = power4(x, libm);
+            REQUIRE(m.with_kernel([&](const auto& kn) { return kn.power(x); }) == expected);
+            REQUIRE(m.with_kernel(kDt, [&](const auto& kn) { return kn.power(x); }) == expected);
+            REQUIRE(m.with_kernel(kDt, [&](const auto& kn) { return kn.power(traad::Dual<double, 1>(x, {1.0})).v; }) ==
+                    expected);
+        }
+    }
+    // δ ≠ 4 always takes std::pow.
+    auto p = SumoIdmParameters<>::flow();
+    p.idm.delta = 3.5;
+    const SumoIdm<> m{p};
+    CHECK(m.with_kernel(kDt, [](const auto& kn) { return kn.power(0.7); }) == std::pow(0.7, 3.5));
+    CHECK(m.with_kernel(kDt, [](const auto& kn) { return kn.fixed_substeps; }) == 0);
+}
+
+TEST_CASE("SumoIdm: K sub-steps are the formula's, bit for bit, and the fixed-K kernels the run-time one's") {
+    // stepping -> K at dt = 0.1: 0.25 -> 1, 0.05 -> 2, 0.04 -> 3, 0.025 -> 4, 0.01 -> 10 (run-time K)
+    const std::array<std::pair<double, int>, 5> cases{{{0.25, 1}, {0.05, 2}, {0.04, 3}, {0.025, 4}, {0.01, 10}}};
+    for (bool libm : {false, true}) {
+        for (const auto& [stepping, K] : cases) {
+            CAPTURE(libm);
+            CAPTURE(K);
+            auto p = with_stepping(stepping);
+            p.libm_power = libm;
+            p.emergency_deceleration = 4.0;
+            const SumoIdm<> m{p};
+            REQUIRE(substeps(m, kDt) == K);
+            const int fixed = m.with_kernel(kDt, [](const auto& kn) { return kn.fixed_substeps; });
+            CHECK(fixed == (libm || K > 4 ? 0 : K));
+            std::mt19937_64 rng(17 + static_cast<unsigned>(K));
+            std::uniform_real_distribution<double> U(0.0, 1.0);
+            for (int k = 0; k < 3000; ++k) {
+                const double v = (k % 9 == 0) ? 0.0 : 30.0 * U(rng);
+                const double vl = (k % 11 == 0) ? 0.0 : 30.0 * U(rng);
+                const double gap = (k % 13 == 0) ? std::numeric_limits<double>::infinity()
+                                                 : 0.0005 + 60.0 * U(rng) * U(rng);
+                const double generic = m.next_speed(v, vl, gap, kDt);
+                const double step = m.with_kernel(kDt, [&](const auto& kn) { return kn.next_speed(v, vl, gap, kDt); });
+                REQUIRE(step == generic);
+                const double follow = std::isinf(gap)
+                                          ? std::numeric_limits<double>::infinity()
+                                          : sumo_reference_loop(v, vl, gap, K, kDt, 30.0, 1.0, 1.0, 1.5, 2.0, libm);
+                const double free = sumo_reference_loop(v, 30.0, 1e6, K, kDt, 30.0, 1.0, 1.0, 1.5, 0.0, libm);
+                REQUIRE(generic == finalised_reference(v, follow, free, 30.0, 1.0, 1.5, 4.0, p.max_speed));
+                // The hand-derived derivatives of the step kernel are the run-time kernel's.
+                const auto hg = m.derivatives(v, vl, gap, kDt, true);
+                const auto hs = m.with_kernel(kDt, [&](const auto& kn) { return kn.derivatives(v, vl, gap, kDt, true); });
+                REQUIRE(hs.speed == hg.speed);
+                REQUIRE(hs.d_gap == hg.d_gap);
+                REQUIRE(hs.d_speed == hg.d_speed);
+                REQUIRE(hs.d_leader_speed == hg.d_leader_speed);
+                REQUIRE(hs.d_parameters == hg.d_parameters);
+            }
+        }
+    }
+}
+
 TEST_CASE("SumoIdm: each branch of the finalisation") {
     const SumoIdm<> m{};
     // Far behind its leader a vehicle accelerates as on a free road (less than a dt).
@@ -103,10 +227,13 @@ TEST_CASE("SumoIdm: each branch of the finalisation") {
 TEST_CASE("SumoIdm: hand-derived derivatives = forward-mode duals (state and parameters), K = 1, 3, 4") {
     using D3 = traad::Dual<double, 3>;
     using D7 = traad::Dual<double, 7>;
-    for (double stepping : {0.25, 0.04, 0.025}) {
+    for (const auto& [stepping, libm] : {std::pair{0.25, false}, std::pair{0.04, false}, std::pair{0.025, false},
+                                         std::pair{0.25, true}, std::pair{0.025, true}}) {
         CAPTURE(stepping);
+        CAPTURE(libm);
         auto p = with_stepping(stepping);
         p.emergency_deceleration = 4.0;  // so the emergency branch shows up in the sample
+        p.libm_power = libm;
         const SumoIdm<> m{p};
         SumoIdmParameters<D7> q;
         q.idm.desired_speed = traad::seed<7>(p.idm.desired_speed, 0);
@@ -119,6 +246,7 @@ TEST_CASE("SumoIdm: hand-derived derivatives = forward-mode duals (state and par
         q.emergency_deceleration = p.emergency_deceleration;
         q.max_speed = p.max_speed;
         q.stepping = p.stepping;
+        q.libm_power = p.libm_power;
         const SumoIdm<D7> md{q};
         std::mt19937_64 rng(11);
         std::uniform_real_distribution<double> U(0.0, 1.0);
@@ -131,6 +259,12 @@ TEST_CASE("SumoIdm: hand-derived derivatives = forward-mode duals (state and par
             const auto d = m.next_speed(D3(v, {1.0, 0.0, 0.0}), D3(vl, {0.0, 1.0, 0.0}), D3(gap, {0.0, 0.0, 1.0}), kDt);
             REQUIRE(h.speed == d.v);  // bit-identical values
             REQUIRE(h.speed == m.next_speed(v, vl, gap, kDt));
+            // The step's kernel (K fixed for δ = 4 without libm_power) differentiates the same.
+            const auto ds = m.with_kernel(kDt, [&](const auto& kn) {
+                return kn.next_speed(D3(v, {1.0, 0.0, 0.0}), D3(vl, {0.0, 1.0, 0.0}), D3(gap, {0.0, 0.0, 1.0}), kDt);
+            });
+            REQUIRE(ds.v == d.v);
+            CHECK(ds.d == d.d);
             const double scale = std::max({1.0, std::abs(d.d[0]), std::abs(d.d[1]), std::abs(d.d[2])});
             CHECK(std::abs(h.d_speed - d.d[0]) <= 1e-12 * scale);
             CHECK(std::abs(h.d_leader_speed - d.d[1]) <= 1e-12 * scale);
@@ -138,9 +272,14 @@ TEST_CASE("SumoIdm: hand-derived derivatives = forward-mode duals (state and par
             // Parameters: a dual model, the spacing given so that spacing − l is the gap.
             const D7 spacing(gap + p.idm.length, {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0});
             const auto dp = md.next_speed(D7(v), D7(vl), D7(spacing - md.length()), kDt);
+            const auto dps = md.with_kernel(kDt, [&](const auto& kn) {
+                return kn.next_speed(D7(v), D7(vl), D7(spacing - md.length()), kDt);
+            });
+            REQUIRE(dps.v == dp.v);  // (gap + l) − l need not be gap: compare the two dual paths
             for (std::size_t j = 0; j < 7; ++j) {
                 CAPTURE(j);
                 CHECK(std::abs(h.d_parameters[j] - dp.d[j]) <= 1e-12 * std::max(1.0, std::abs(dp.d[j])));
+                CHECK(dps.d[j] == dp.d[j]);
             }
             emergency += h.speed == std::max(v - 4.0 * kDt, 0.0) && v > 0.4;
             clipped += h.speed == 0.0 && v > 0.0;
@@ -151,8 +290,13 @@ TEST_CASE("SumoIdm: hand-derived derivatives = forward-mode duals (state and par
 }
 
 TEST_CASE("SumoIdm: hand-derived derivatives = central differences away from the kinks") {
-    for (double stepping : {0.25, 0.025}) {
-        const SumoIdm<> m{with_stepping(stepping)};
+    for (const auto& [stepping, libm] :
+         {std::pair{0.25, false}, std::pair{0.025, false}, std::pair{0.25, true}, std::pair{0.025, true}}) {
+        CAPTURE(stepping);
+        CAPTURE(libm);
+        auto p = with_stepping(stepping);
+        p.libm_power = libm;
+        const SumoIdm<> m{p};
         std::mt19937_64 rng(3);
         std::uniform_real_distribution<double> U(0.0, 1.0);
         int checked = 0;

@@ -53,6 +53,7 @@
 #include <string>
 #include <string_view>
 #include <type_traits>
+#include <utility>
 
 #include "traad/autodiff/dual.hpp"
 #include "traad/core/errors.hpp"
@@ -69,6 +70,9 @@ struct SumoIdmParameters {
     double emergency_deceleration{9.0};   ///< b_e (emergencyDecel), m/s²
     double max_speed{55.55};              ///< v_max (the vehicle type's maxSpeed), m/s
     double stepping{0.25};                ///< IDM sub-step length (stepping), s
+    /// (u/v0)^δ by std::pow, exactly as SUMO calls it, instead of the correctly rounded x⁴ used
+    /// for δ == 4 by default (file comment: the two differ by one ulp in about 0.08 % of calls).
+    bool libm_power{false};
 
     /// FLOW's highway IDM (v0 = 30, T = 1, a = 1, b = 1.5, δ = 4, s0 = 2, l = 5) with SUMO's
     /// defaults for the rest (b_e = 9, v_max = 55.55, stepping 0.25 s).
@@ -111,13 +115,80 @@ S sumo_min(const S& a, const S& b) {
     }
 }
 
-/// SUMO's IDM with its constants, copied by value into hot loops.
-template <class T>
+/// x² − hi for hi = fl(x²) by Dekker's product of x's Veltkamp halves (26 bits each, so every
+/// partial product is exact): exact for |x| < 2^996 barring underflow, and no fma needed.
+inline double square_error_split(double x, double hi) noexcept {
+    const double c = 134217729.0 * x;  // (2^27 + 1) x
+    const double xh = c - (c - x);
+    const double xl = x - xh;
+    return ((xh * xh - hi) + 2.0 * (xh * xl)) + xl * xl;
+}
+
+/// x² − hi for hi = fl(x²), exactly (barring underflow and overflow): one fused multiply-add
+/// where the target has it, else `square_error_split` (the same bits; both vectorise, where a
+/// library fma would be a call).
+inline double square_error(double x, double hi) noexcept {
+#if defined(__FMA__) || defined(__FP_FAST_FMA)
+    return std::fma(x, x, -hi);
+#else
+    return square_error_split(x, hi);
+#endif
+}
+
+/// x⁴ from the double-double square: x² = hi + lo and hi² = p + e exactly, so x⁴ = p + e +
+/// 2 hi lo + lo², summed as p + (e + 2 hi lo) with an error of about 2^−53 ulp — correctly
+/// rounded unless x⁴ lies that close to a rounding midpoint (none among the tests' millions of
+/// random x, checked against __float128). +inf once x⁴ overflows. Branch-free and without
+/// library calls, so hot loops vectorise.
+inline double quartic_rounded(double x) noexcept {
+    const double hi = x * x;
+    const double lo = square_error(x, hi);
+    const double p = hi * hi;
+    const double e = square_error(hi, p);
+    const double r = p + (e + 2.0 * hi * lo);
+    return p < std::numeric_limits<double>::infinity() ? r : p;
+}
+
+/// x^δ at δ == 4 (the caller has checked value_of(δ) == 4) for doubles and duals: the value
+/// `quartic_rounded` gives, the derivative 4x³ dx + x⁴ ln(x) dδ (the ln term 0 at x == 0, as
+/// the library's pow with a dual exponent).
+template <class R, class E>
+R quartic_power(const R& x, const E& delta) {
+    if constexpr (std::is_arithmetic_v<R>) {
+        return quartic_rounded(x);
+    } else if constexpr (!std::is_arithmetic_v<E> && !std::is_same_v<E, R>) {
+        return quartic_power(x, R(delta));  // an exponent of the dual's value type
+    } else {
+        using std::log;
+        using V = std::remove_cvref_t<decltype(x.v)>;
+        const V& xv = x.v;
+        const V val = quartic_power(xv, [&] {
+            if constexpr (std::is_arithmetic_v<E>) return delta;
+            else return delta.v;
+        }());
+        const V slope = 4.0 * (xv * xv * xv);
+        if constexpr (std::is_arithmetic_v<E>) {
+            return dual_chain(val, slope, x);
+        } else {
+            const V ln_term = xv == 0.0 ? V() : V(val * log(xv));
+            return dual_chain2(val, slope, x, ln_term, delta);
+        }
+    }
+}
+
+/// SUMO's IDM with its constants, copied by value into hot loops. `K` > 0 fixes the number of
+/// sub-steps at compile time (the kernel is then for a dt with substeps(dt) == K only: the
+/// sub-steps are unrolled); K = 0 takes substeps(dt) at run time. `Quartic` fixes the power at
+/// the correctly rounded x⁴ (δ == 4 and not `libm_power`); otherwise `power` chooses at run time.
+template <class T, int K = 0, bool Quartic = false>
 struct SumoIdmKernel {
+    static_assert(K >= 0, "K = 0 (run-time sub-steps) or a fixed count K >= 1");
+    static constexpr int fixed_substeps = K;  ///< 0: substeps(dt) at run time
     T v0, time_headway, a, b, delta, s0, length;
     T two_sqrt_ab;  // 2√(ab), as SUMO's myTwoSqrtAccelDecel
     T min_decel;    // D = max(b, min(b_e, 1.5)), the IDM's minNextSpeed deceleration
     double emergency_deceleration, max_speed, stepping;
+    bool libm_power;  // std::pow even for δ == 4 (ignored when Quartic)
 
     /// K = max(1, int(dt/stepping + 0.5)); saturates at INT_MAX instead of overflowing.
     int substeps(double dt) const noexcept {
@@ -127,37 +198,64 @@ struct SumoIdmKernel {
         return static_cast<int>(q);
     }
 
+    /// (u/v0)^δ as every path computes it: the correctly rounded x⁴ when δ == 4 and not
+    /// `libm_power`, else std::pow (SUMO's call).
+    template <class R>
+    R power(const R& x) const {
+        using std::pow;
+        if constexpr (!Quartic) {
+            if (!quartic()) return R(pow(x, delta));
+        }
+        return quartic_power(x, delta);
+    }
+
+    /// The number of sub-steps this kernel takes for a step dt.
+    int steps(double dt) const noexcept {
+        if constexpr (K > 0) return K;
+        else return substeps(dt);
+    }
+
     // MSCFModel_IDM::_v: K sub-steps from speed v at gap `gap` behind a leader at v_lead;
     // `g0` is s0 (follow) or 0 (free). `first_power` is (v/v0)^δ, which the follow and the free
     // loop share in their first sub-step (same operands, so the same bits as SUMO's second pow).
     template <class R>
     R loop(R u, const R& v_lead, R gap, const T& g0, double dt, const R& first_power) const {
-        using std::pow;
-        const int k = substeps(dt);
-        const double kd = static_cast<double>(k);
-        for (int it = 0; it < k; ++it) {
-            const R dv = u - v_lead;
-            const R s = max_of(R{}, R(u * time_headway + u * dv / two_sqrt_ab)) + g0;
-            gap = max_of(R(0.001), gap);
-            const R power = it == 0 ? first_power : R(pow(R(u / v0), delta));
-            const R acc = a * (1.0 - power - (s * s) / (gap * gap));
-            u = max_of(R{}, R(u + acc * dt / kd));
-            gap = gap - max_of(R{}, R((u - v_lead) * dt / kd));
+        if constexpr (K > 0) {
+            constexpr double kd = static_cast<double>(K);
+            substep(u, gap, v_lead, g0, dt, kd, first_power);
+            [&]<int... I>(std::integer_sequence<int, I...>) {
+                (((void)I, substep(u, gap, v_lead, g0, dt, kd, power(R(u / v0)))), ...);
+            }(std::make_integer_sequence<int, K - 1>{});
+        } else {
+            const int k = substeps(dt);
+            const double kd = static_cast<double>(k);
+            for (int it = 0; it < k; ++it) substep(u, gap, v_lead, g0, dt, kd, it == 0 ? first_power : power(R(u / v0)));
         }
         return max_of(R{}, u);
+    }
+
+    // One sub-step of the loop, (u/v0)^δ given.
+    template <class R>
+    void substep(R& u, R& gap, const R& v_lead, const T& g0, double dt, double kd, const R& power_u) const {
+        const R dv = u - v_lead;
+        const R s = max_of(R{}, R(u * time_headway + u * dv / two_sqrt_ab)) + g0;
+        gap = max_of(R(0.001), gap);
+        const R acc = a * (1.0 - power_u - (s * s) / (gap * gap));
+        u = max_of(R{}, R(u + acc * dt / kd));
+        gap = gap - max_of(R{}, R((u - v_lead) * dt / kd));
     }
 
     /// v' (m/s) from own speed v, leader speed v_l (m/s) and gap s (m), time step dt (s).
     template <class S>
     promote_t<S, T> next_speed(const S& v, const S& v_lead, const S& gap, double dt) const {
         using R = promote_t<S, T>;
-        using std::pow;
         const R vv = R{} + v;
-        const R power = pow(R(vv / v0), delta);
+        const R first_power = power(R(vv / v0));
         // No leader (gap +inf, a free road): SUMO has no follow speed then, only the free one.
-        const R follow = free_road(value_of(gap)) ? R(std::numeric_limits<double>::infinity())
-                                                  : loop(vv, R{} + v_lead, R{} + gap, s0, dt, power);
-        const R free = loop(vv, R{} + v0, R(1e6), T(0.0), dt, power);
+        // The follow loop runs anyway (harmless at an infinite gap), so the choice is a select.
+        const R follow_loop = loop(vv, R{} + v_lead, R{} + gap, s0, dt, first_power);
+        const R follow = free_road(value_of(gap)) ? R(std::numeric_limits<double>::infinity()) : follow_loop;
+        const R free = loop(vv, R{} + v0, R(1e6), T(0.0), dt, first_power);
         const R vpos = sumo_min(follow, free);
         const R emergency = max_of(R(vv - emergency_deceleration * dt), R{});
         const R vmin = sumo_min(max_of(R(vv - min_decel * dt), R{}), max_of(vpos, emergency));
@@ -175,6 +273,8 @@ struct SumoIdmKernel {
 
 private:
     static bool free_road(double gap) noexcept { return std::isinf(gap) && gap > 0.0; }
+    // Whether `power` takes the correctly rounded x⁴.
+    bool quartic() const noexcept { return Quartic || (!libm_power && value_of(delta) == 4.0); }
 
     // Tangent directions: 0 v, 1 v_l, 2 gap, then 3 v0, 4 T, 5 a, 6 b, 7 δ, 8 s0.
     template <std::size_t N>
@@ -195,7 +295,7 @@ private:
     Tangent<N> loop_tangent(Tangent<N> u, const Tangent<N>& vl, Tangent<N> g, bool follow, double dt) const {
         using std::log;
         using std::pow;
-        const int k = substeps(dt);
+        const int k = steps(dt);
         const double kd = static_cast<double>(k);
         const double h = dt / kd;
         std::array<double, N> d_tsab{};  // d(2√(ab)) = (2√(ab)/(2a)) da + (2√(ab)/(2b)) db
@@ -212,8 +312,8 @@ private:
             const bool live_gap = g.value > 0.001;
             const double gf = live_gap ? g.value : 0.001;
             const double r = u.value / v0;
-            const double p = pow(r, delta);
-            const double rd1 = pow(r, delta - 1.0);
+            const double p = power(r);
+            const double rd1 = quartic() ? (r * r) * r : pow(r, delta - 1.0);  // r^(δ−1)
             const double ln_r = r > 0.0 ? log(r) : 0.0;
             const double q = (s * s) / (gf * gf);
             const double base = 1.0 - p - q;
@@ -313,25 +413,29 @@ public:
     /// Vehicle length l (m), the part of the spacing that is not gap.
     const T& length() const noexcept { return p_.idm.length; }
 
-    /// Calls `f(kernel)` with the precomputed kernel. Use it around hot loops.
+    /// Calls `f(kernel)` with the precomputed kernel, valid for any dt (its sub-step count and
+    /// its power are chosen at run time).
     template <class F>
     decltype(auto) with_kernel(F&& f) const {
-        using std::sqrt;
-        const auto& q = p_.idm;
-        const detail::SumoIdmKernel<T> k{q.desired_speed,
-                                         q.time_headway,
-                                         q.max_acceleration,
-                                         q.comfortable_deceleration,
-                                         q.delta,
-                                         q.min_gap,
-                                         q.length,
-                                         T(2.0 * sqrt(q.max_acceleration * q.comfortable_deceleration)),
-                                         detail::max_of(q.comfortable_deceleration,
-                                                        T(p_.emergency_deceleration < 1.5 ? p_.emergency_deceleration : 1.5)),
-                                         p_.emergency_deceleration,
-                                         p_.max_speed,
-                                         p_.stepping};
-        return f(k);
+        return f(kernel<0, false>());
+    }
+
+    /// Calls `f(kernel)` with a kernel for the step dt only, dispatched once: for δ == 4 without
+    /// `libm_power` and K = substeps(dt) in 1..4, a kernel with K and the power fixed at compile
+    /// time (its sub-steps unrolled, so a loop over vehicles vectorises); else the run-time one.
+    /// Every kernel gives the same bits. Use it around hot loops of one step (SumoEuler does).
+    template <class F>
+    decltype(auto) with_kernel(double dt, F&& f) const {
+        if (!p_.libm_power && value_of(p_.idm.delta) == 4.0) {
+            switch (kernel<0, false>().substeps(dt)) {
+            case 1: return f(kernel<1, true>());
+            case 2: return f(kernel<2, true>());
+            case 3: return f(kernel<3, true>());
+            case 4: return f(kernel<4, true>());
+            default: break;
+            }
+        }
+        return f(kernel<0, false>());
     }
 
     /// v' (m/s) from own speed v, leader speed v_l (m/s) and gap s = spacing − l (m), step dt (s).
@@ -349,6 +453,10 @@ public:
     template <class S>
     void check_speeds(const TrafficState<S>& s, std::string_view context) const {
         const double v0 = value_of(p_.idm.desired_speed);
+        // A count first, which vectorises (an early exit would not); the search only on failure.
+        std::size_t faster = 0;
+        for (std::size_t i = 0; i < s.size(); ++i) faster += value_of(s.v[i]) > v0 ? 1 : 0;
+        if (faster == 0) return;
         for (std::size_t i = 0; i < s.size(); ++i)
             if (value_of(s.v[i]) > v0)
                 detail::throw_invalid(context, "v[" + std::to_string(i) + "]", value_of(s.v[i]),
@@ -357,6 +465,26 @@ public:
     }
 
 private:
+    template <int K, bool Quartic>
+    detail::SumoIdmKernel<T, K, Quartic> kernel() const {
+        using std::sqrt;
+        const auto& q = p_.idm;
+        return {q.desired_speed,
+                q.time_headway,
+                q.max_acceleration,
+                q.comfortable_deceleration,
+                q.delta,
+                q.min_gap,
+                q.length,
+                T(2.0 * sqrt(q.max_acceleration * q.comfortable_deceleration)),
+                detail::max_of(q.comfortable_deceleration,
+                               T(p_.emergency_deceleration < 1.5 ? p_.emergency_deceleration : 1.5)),
+                p_.emergency_deceleration,
+                p_.max_speed,
+                p_.stepping,
+                p_.libm_power};
+    }
+
     Parameters p_;
 };
 
