@@ -15,8 +15,9 @@
 ///     g  −= max(0, (u − v_l) dt / K)
 ///
 /// The follow speed is this loop with g0 = s0 (the minimum gap); the free speed the same loop
-/// with g0 = 0, s = 10⁶ m and v_l = v0. A vehicle with no leader (s = +∞) has no follow speed. SUMO's speed finalisation (MSCFModel::finalizeSpeed with
-/// the IDM's minNextSpeed, semi-implicit update, action step = dt) then gives
+/// with g0 = 0, s = 10⁶ m and v_l = v0. A vehicle with no leader (s = +∞) has no follow speed.
+/// SUMO's speed finalisation (MSCFModel::finalizeSpeed with the IDM's minNextSpeed,
+/// semi-implicit update, action step = dt) then gives
 ///
 ///     vPos = min(follow, free)
 ///     vMin = min(max(v − D dt, 0), max(vPos, max(v − b_e dt, 0))),   D = max(b, min(b_e, 1.5))
@@ -42,6 +43,38 @@
 /// (free loop: ds0 = 0, dv_l = dv0, starting dg = 0), then the derivative of whichever argument
 /// each min/max of the finalisation selected (∂(v + ((v0 − v)/dt) dt) = dv0). The length l
 /// enters only through s = spacing − l, so ∂v'/∂l = −∂v'/∂s.
+///
+/// The power (u/v0)^δ. SUMO calls pow(u/v0, δ). For δ == 4 (every preset here, and SUMO's
+/// default) traad computes x⁴ instead by a double-double square (`detail::quartic_rounded`):
+/// correctly rounded, branch-free and inline, where glibc's pow(x, 4.0) is a library call that
+/// misrounds about 0.08 % of its results by one ulp (glibc 2.36, random x in [0, 1.2)). So by
+/// default traad's x⁴ and SUMO's differ by one ulp in about one call in 1200 — far below the
+/// 5e-9 at which tests/sumo see the traces agree. `SumoIdmParameters::libm_power = true`
+/// restores std::pow exactly as SUMO calls it (bit-compatible with a SUMO built against the same
+/// libm, at the cost of a library call per power, which also keeps the vehicle loop scalar);
+/// δ ≠ 4 always takes std::pow. Every path —
+/// `next_speed` on doubles and on duals, and `derivatives` — takes the same power, so their
+/// values stay bit-identical; its derivative is 4x³ for x⁴ (δ (u/v0)^(δ−1) for std::pow), and
+/// the ln term of ∂/∂δ is the same in both modes.
+///
+/// Kernels. `with_kernel(f)` gives a kernel that finds K and the power at run time (a loop of K
+/// sub-steps). `with_kernel(dt, f)`, which SumoEuler uses, decides once per step: for δ == 4
+/// without `libm_power` and K in 1..4 it passes a `detail::SumoIdmKernel<T, K, true>`, whose K
+/// sub-steps are unrolled at compile time and whose power is the inline x⁴; otherwise the
+/// run-time kernel. All kernels give the same bits. With K and the power fixed, the update has
+/// no branch (the free-road case is a select; the follow loop runs anyway, harmless at s = +∞)
+/// and no library call, so GCC 12 vectorises SumoEuler's loop over vehicles (x⁴'s exact square
+/// error is one fma with -mfma, else Dekker's split, the same bits; the benchmark target is
+/// built with -fno-math-errno -fno-trapping-math as for Krauss). Per vehicle it costs five
+/// divisions (two per loop and the finalisation's (v0 − v)/dt), which SUMO's operation order
+/// keeps: none may become a multiplication by a reciprocal without changing bits.
+///
+/// "Same bits" assumes the compiler does not contract a·b + c into fused multiply-adds. GCC
+/// does so by default in C++ when the target has FMA (-march=native: -ffp-contract=fast), and
+/// differently in a vectorised and a scalar loop; such a build still agrees with SUMO to
+/// round-off, but its kernels (and the two powers) can differ in the last bits (3e-12 m after
+/// 3000 steps of a 22-vehicle ring). Build with -ffp-contract=off, or for a target without
+/// FMA (the default x86-64), for SUMO's arithmetic exactly.
 ///
 /// Not modelled: SUMO's free-speed branch for a vehicle faster than v0 (it brakes towards its
 /// lane's limit over a lane-dependent distance); `check_speeds` refuses such states.
