@@ -83,7 +83,9 @@
 /// the step constants' reciprocals (1/B, 8 dt/B, 1/(2 dt), 1/dt, 1/(2b)) are loop invariants,
 /// hoisted, so a vehicle costs two divisions ((G − h)/(n dt + τ) and b_req, whose two cases
 /// share one) and one square root; the discriminant and h are factored to a few fused
-/// multiply-adds.
+/// multiply-adds. With σ = 0 the kernel also offers the update's common branch in two stages
+/// (`common_safe_speed`, `common_speed`), which `MapStep` runs over blocks of vehicles before
+/// the full update of the few vehicles the branch refuses (docs/models.md, "Performance").
 
 #include <array>
 #include <cmath>
