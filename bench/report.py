@@ -179,11 +179,14 @@ def sumo_section(path: pathlib.Path) -> list[str]:
         "vehicles; its rate is the difference of two runs (S and 3S steps) over 2S·N, so loading and",
         "insertion drop out; every run is checked to end with all N vehicles running, none teleported",
         "and no collision. traad: one step of the running simulation per iteration (Google Benchmark),",
-        "`Euler` = Idm + ExplicitEuler, `SUMO-compatible` = SumoIdm + SumoEuler (SUMO's arithmetic, `pow`",
-        "included), `Krauss` = Krauss (σ = 0) + MapStep (SUMO's Krauss; `bench_sumo_throughput` is built",
-        "with -fno-math-errno -fno-trapping-math, which lets it vectorise). Both IDM variants are paired",
-        "with SUMO's IDM, traad's Krauss with SUMO's Krauss.",
-        f"Measured in one run of `{data.get('command', 'bench/sumo_throughput.py')}` with {data['sumo_version']}"
+        "`Euler` = Idm + ExplicitEuler, `SUMO-compatible` = SumoIdm + SumoEuler (SUMO's arithmetic, with",
+        "(u/v0)^4 correctly rounded where SUMO calls glibc's `pow`, which differs from it by one ulp in",
+        "0.08 % of its results: docs/models.md), `Krauss` = Krauss (σ = 0) + MapStep (SUMO's Krauss;",
+        "`bench_sumo_throughput` is built with -fno-math-errno -fno-trapping-math, which lets it",
+        "vectorise). Both IDM variants are paired with SUMO's IDM, traad's Krauss with SUMO's Krauss.",
+        (f"Each side is repeated {data['repetitions']} times (traad: Google Benchmark repetitions; SUMO: "
+         "pairs of runs) and the medians are compared. " if data.get("repetitions", 1) > 1 else "")
+        + f"Measured in one run of `{data.get('command', 'bench/sumo_throughput.py')}` with {data['sumo_version']}"
         + (" (--quick)" if data.get("quick") else "") + f", {data.get('date', '?')}, on "
         f"{data['machine']['cpu']} ({data['machine']['cores']} cores; 1-minute load average "
         + (" → ".join(f"{x:.1f}" for x in load) if load else "not recorded") + "). To refresh only this section",
@@ -235,25 +238,25 @@ def sumo_section(path: pathlib.Path) -> list[str]:
             if r is not None:
                 per[(traad_key, c["vehicles"])] = 1e9 / r[3]
     if all((k, n) in per for k in ("krauss", "sumo", "euler") for n in (1000, 100000)):
-        out += ["", "What limits the Krauss and SUMO-compatible rows (a `perf record` of `bench_sumo_throughput`,",
-                "GCC 12 with -march=native on this machine, 2026-12-17; the VM exposes no hardware counters, so",
-                "no cache-miss or IPC figures):", "",
-                f"- Krauss costs {per[('krauss', 1000)]:.1f} ns of CPU per vehicle-step at N = 1000 and "
-                f"{per[('krauss', 100000)]:.1f} ns at N = 100000:",
-                "  not memory-bound (its 6 arrays of doubles are 4.8 MB at N = 100000, and the explicit-Euler IDM,",
-                f"  which reads and writes the same arrays, takes {per[('euler', 100000)]:.2f} ns there). The loop vectorises (AVX-512, 8 vehicles per iteration), but it is branch-free, so",
-                "  every candidate of SUMO's speed (the safe speed, the emergency refinement, the deceleration",
-                "  bounds) is computed for every vehicle. The divider does not set the time: the divisions by the",
-                "  step's constants are multiplications by hoisted reciprocals (2 divisions and 1 square root per",
-                "  vehicle are left), and removing the square root or both divisions changes the time by about",
-                "  5 %. The number of vector operations does (about 100 per 8 vehicles, most of them the compares",
-                "  and blends of the selects); the emergency refinement is about a fifth of them (without it,",
-                "  2.7 → 2.15 ns in a separate run).",
-                f"- The SUMO-compatible IDM costs {per[('sumo', 1000)]:.0f} ns per vehicle-step at N = 1000 "
-                f"({per[('sumo', 100000)]:.0f} ns at N = 100000):",
-                "  it does not vectorise (GCC 12: the sub-step loops of the follow and free speeds inside the",
-                "  vehicle loop), and a quarter of its time is in libm's scalar `pow` ((v/v0)^δ, which SUMO",
-                "  computes with `pow` even for δ = 4).",
+        out += ["", "What limits the Krauss and SUMO-compatible rows (`perf record` and A/B builds of",
+                "`bench_sumo_throughput`, GCC 12 with -march=native on this machine, 2026-12-17; the VM exposes",
+                "no hardware counters, so no cache-miss or IPC figures):", "",
+                f"- Krauss costs {per[('krauss', 1000)]:.2f} ns of CPU per vehicle-step at N = 1000 and "
+                f"{per[('krauss', 100000)]:.2f} ns at N = 100000 (the explicit-Euler IDM, on the same arrays, "
+                f"{per[('euler', 1000)]:.2f} and {per[('euler', 100000)]:.2f} ns).",
+                "  `MapStep` runs the update's common branch over blocks of 256 vehicles in two vectorised passes",
+                "  (the safe speed, then the bounds) and the full update only for the vehicles it refuses",
+                "  (docs/models.md); that took it from 2.7 to about 1.5 ns on a quiet machine. One long loop",
+                "  was bound by its dependency chain (square root, then division, then the selects) rather",
+                "  than by its operations: two short ones keep more vehicles in flight. What is left: the",
+                "  ring's leader pass (about a sixth of the time in `perf`), the square root (about 0.1 ns: an",
+                "  A/B build without it) and the count of vector operations (about 60 per 8 vehicles).",
+                f"- The SUMO-compatible IDM costs {per[('sumo', 1000)]:.2f} ns per vehicle-step at N = 1000 "
+                f"({per[('sumo', 100000)]:.2f} ns at N = 100000), from 27 ns before its sub-steps were",
+                "  fixed at compile time (K = 1..4) and (u/v0)^4 computed inline: its loop now vectorises.",
+                "  Its six divisions per vehicle (K = 1) do not set the time either: making the five by loop",
+                "  invariants exact reciprocal multiplications (Markstein's correction, three fused",
+                "  multiply-adds each) changed nothing measurable in an A/B run, so it was not kept.",
                 ]
     return out
 

@@ -17,7 +17,8 @@ FLOW's IDM (lane speed 30 m/s) and SUMO's Krauss with sigma = 0 and its passenge
   edges beyond the distance it can cover; carFollowModel="IDM", and carFollowModel="Krauss"
   sigma="0". SUMO runs twice per model and N, for S and 3S steps; the difference of the two wall
   times over 2S·N is its vehicle-updates per second with loading and insertion taken out (the
-  total-time rate is reported too). Every run must end with all N vehicles running, none
+  total-time rate is reported too). Both sides are repeated (--repetitions, default 3: traad's
+Google Benchmark repetitions, SUMO's pairs of runs) and their medians compared. Every run must end with all N vehicles running, none
   teleported and no collision (SUMO's --duration-log.statistics), or the script stops.
 
 The ratio traad/SUMO divides the two rates, by wall time (traad: Google Benchmark's real time)
@@ -34,6 +35,7 @@ import platform
 import re
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -143,27 +145,42 @@ def sumo_times(n, steps, tmp, model):
     return wall, cpu, edges
 
 
-def sumo_rate(n, s, tmp, model):
-    """SUMO's vehicle-updates per second (wall and CPU) from runs of s and 3s steps."""
-    w1, c1, edges = sumo_times(n, s, tmp, model)
-    w3, c3, _ = sumo_times(n, 3 * s, tmp, model)
-    return edges, {"steps": [s, 3 * s], "wall_s": [w1, w3], "cpu_s": [c1, c3],
-                   "updates_per_s": n * 2 * s / (w3 - w1) if w3 > w1 else float("nan"),
-                   "updates_per_cpu_s": n * 2 * s / (c3 - c1) if c3 > c1 else float("nan"),
-                   "updates_per_s_including_load": n * 3 * s / w3}
+def sumo_rate(n, s, tmp, model, repetitions):
+    """SUMO's vehicle-updates per second (wall and CPU) from runs of s and 3s steps: the median
+    over `repetitions` such pairs (each pair's rate is in the lists)."""
+    pairs = []
+    for _ in range(repetitions):
+        w1, c1, edges = sumo_times(n, s, tmp, model)
+        w3, c3, _ = sumo_times(n, 3 * s, tmp, model)
+        pairs.append({"wall_s": [w1, w3], "cpu_s": [c1, c3],
+                      "updates_per_s": n * 2 * s / (w3 - w1) if w3 > w1 else float("nan"),
+                      "updates_per_cpu_s": n * 2 * s / (c3 - c1) if c3 > c1 else float("nan"),
+                      "updates_per_s_including_load": n * 3 * s / w3})
+    median = lambda key: statistics.median(p[key] for p in pairs)
+    return edges, {"steps": [s, 3 * s], "repetitions": repetitions,
+                   "wall_s": pairs[0]["wall_s"], "cpu_s": pairs[0]["cpu_s"],
+                   "updates_per_s": median("updates_per_s"), "updates_per_cpu_s": median("updates_per_cpu_s"),
+                   "updates_per_s_including_load": median("updates_per_s_including_load"),
+                   "updates_per_s_runs": [p["updates_per_s"] for p in pairs],
+                   "updates_per_cpu_s_runs": [p["updates_per_cpu_s"] for p in pairs]}
 
 
-def traad_rates(build, min_time, tmp):
+def traad_rates(build, min_time, tmp, repetitions):
+    """traad's vehicle-steps per second (wall, CPU) per (benchmark, N): the medians of
+    `repetitions` Google Benchmark repetitions."""
     exe = pathlib.Path(build) / "bench" / "sumo_throughput"
     if not exe.exists():
         raise RuntimeError(f"{exe} not found: build the benchmarks first (make bench)")
     out = pathlib.Path(tmp) / "traad.json"
     subprocess.run([str(exe), f"--benchmark_min_time={min_time}", f"--benchmark_out={out}",
+                    f"--benchmark_repetitions={repetitions}", "--benchmark_report_aggregates_only=true",
                     "--benchmark_out_format=json"], check=True, stdout=subprocess.DEVNULL)
     data = json.loads(out.read_text())
     rates = {}
     for b in data["benchmarks"]:
-        name, n = b["name"].split("/")[:2]
+        if b.get("run_type") == "aggregate" and b.get("aggregate_name") != "median":
+            continue
+        name, n = b["run_name"].split("/")[:2]
         scale = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
         # vehicle-steps per second of wall time and of CPU time
         rates[(name, int(n))] = (int(n) / (b["real_time"] * scale), int(n) / (b["cpu_time"] * scale))
@@ -177,6 +194,8 @@ def main() -> int:
     ap.add_argument("--min-time", type=float, default=0.5)
     ap.add_argument("--quick", action="store_true", help="fewer SUMO steps and a short traad run")
     ap.add_argument("--sizes", type=int, nargs="+", choices=SIZES, default=SIZES, help="a subset of N (checks)")
+    ap.add_argument("--repetitions", type=int, default=3,
+                    help="traad's benchmark repetitions and SUMO's run pairs; the medians are compared")
     args = ap.parse_args()
     if shutil.which("sumo") is None or shutil.which("netconvert") is None:
         print("sumo_throughput: sumo and netconvert are needed (scripts/install-deps.sh --sumo)")
@@ -184,13 +203,14 @@ def main() -> int:
     steps_for = QUICK_STEPS if args.quick else SUMO_STEPS
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        rates, context = traad_rates(args.build, 0.05 if args.quick else args.min_time, tmp)
+        repetitions = 1 if args.quick else max(1, args.repetitions)
+        rates, context = traad_rates(args.build, 0.05 if args.quick else args.min_time, tmp, repetitions)
         version = check([shutil.which("sumo"), "--version"], tmp).stdout.splitlines()[0]
         cases = []
         for n in args.sizes:
             s = steps_for[n]
-            edges, idm = sumo_rate(n, s, tmp, "idm")
-            _, krauss = sumo_rate(n, s, tmp, "krauss")
+            edges, idm = sumo_rate(n, s, tmp, "idm", repetitions)
+            _, krauss = sumo_rate(n, s, tmp, "krauss", repetitions)
             sumo_wall, sumo_cpu = idm["updates_per_s"], idm["updates_per_cpu_s"]
             euler, compat, ours = rates[("euler", n)], rates[("sumo", n)], rates[("krauss", n)]
             case = {
@@ -224,7 +244,7 @@ def main() -> int:
               "traad_load_avg": context.get("load_avg", []),
               "command": "bench/sumo_throughput.py " + " ".join(sys.argv[1:]),
               "sumo_version": version, "date": context.get("date"), "quick": args.quick,
-              "dt": DT, "cases": cases}
+              "dt": DT, "repetitions": repetitions, "cases": cases}
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")

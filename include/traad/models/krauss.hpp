@@ -172,6 +172,21 @@ struct KraussSafeSpeed {
     SafeBranch branch;
 };
 
+/// The distance available for braking and the leader's whole braking steps in it.
+template <class R>
+struct KraussBrakingRoom {
+    R G;       ///< distance available for braking, m
+    double m;  ///< the leader's whole braking steps in brakeGap
+};
+
+/// The exact branch of the safe speed (0 < G < +∞) and the pieces its derivatives need.
+template <class R>
+struct KraussExactSafeSpeed {
+    R value;   ///< v_safe, m/s
+    R h;       ///< distance covered by n braking steps, m
+    double n;  ///< number of whole braking steps
+};
+
 /// A candidate speed of the Krauss update with its derivatives: d[0] = ∂/∂s, d[1] = ∂/∂v,
 /// d[2] = ∂/∂v_l, d[3 + k] = ∂/∂θ_k (θ in the order of `KraussParameter`).
 template <class R, std::size_t W>
@@ -208,14 +223,7 @@ struct KraussKernel {
     template <class S>
     KraussSafeSpeed<promote_t<S, T>> safe_speed(const S& gap, const S& v_lead, double dt) const {
         using R = promote_t<S, T>;
-        const T B = decel * dt;
-        const double b_dt = value_of(B);
-        // SUMO's brakeGap(v_l, b, 0) with int() truncation for the whole steps m, factored:
-        // dt (m v_l − B m (m + 1)/2) = m (dt v_l − ½ B dt (m + 1)).
-        const double m = krauss_trunc(value_of(v_lead) * (1.0 / b_dt));
-        const T half_b_dt2 = 0.5 * B * dt;
-        const R brake_gap = m * (v_lead * dt - half_b_dt2 * (m + 1.0));
-        const R G = gap - (min_gap + numerical_eps) + brake_gap;
+        const auto [G, m] = braking_room(gap, v_lead, dt);
         const double g = value_of(G);
         // The selects below test g itself, not `branch`: a select on the enum does not vectorise
         // well (GCC rebuilds its mask lane by lane in general-purpose registers).
@@ -224,21 +232,43 @@ struct KraussKernel {
         const SafeBranch branch = !room ? SafeBranch::no_room
                                   : exact_branch ? SafeBranch::exact
                                                  : SafeBranch::unconstrained;
+        // Off the exact branch the formula is evaluated for G = 0 (n = 0) and its result is
+        // discarded: no branch in the loop, so the double case vectorises, and no NaN is formed.
+        const auto e = exact_safe_speed(G, exact_branch ? g : 0.0, dt);
+        const R value = exact_branch ? e.value : !room ? R{} : R(std::numeric_limits<double>::infinity());
+        return {value, G, e.h, e.n, m, branch};
+    }
+
+    /// G, the distance available for braking (m): gap s − s0 − ε plus the leader's brake gap,
+    /// and the leader's whole braking steps m in it.
+    template <class S>
+    KraussBrakingRoom<promote_t<S, T>> braking_room(const S& gap, const S& v_lead, double dt) const {
+        using R = promote_t<S, T>;
+        const T B = decel * dt;
+        // SUMO's brakeGap(v_l, b, 0) with int() truncation for the whole steps m, factored:
+        // dt (m v_l − B m (m + 1)/2) = m (dt v_l − ½ B dt (m + 1)).
+        const double m = krauss_trunc(value_of(v_lead) * (1.0 / value_of(B)));
+        const T half_b_dt2 = 0.5 * B * dt;
+        const R brake_gap = m * (v_lead * dt - half_b_dt2 * (m + 1.0));
+        return {gap - (min_gap + numerical_eps) + brake_gap, m};
+    }
+
+    /// The exact branch of the safe speed from G (m), with `g` the value its discriminant uses
+    /// (G's value where 0 < G < +∞; callers pass something else only to discard the result).
+    template <class R>
+    KraussExactSafeSpeed<R> exact_safe_speed(const R& G, double g, double dt) const {
+        const T B = decel * dt;
+        const T half_b_dt2 = 0.5 * B * dt;
         // n is a whole number of steps: computed on values (its derivative is zero). The
-        // discriminant dt² + 4 (dt (2G/B − τ) + τ²) is (2τ − dt)² + 8 dt G / B, >= 0 as computed
-        // (G >= 0 there), and n = ⌊½ − τ/dt + √disc / (2 dt)⌋. Off the exact branch n is
-        // computed for G = 0 (n = 0) and the formula's result is discarded: no branch in the
-        // loop, so the double case vectorises, and no NaN is ever formed. The step constants
-        // (1/B, 8 dt/B, 1/(2 dt), ...) are loop invariants: hoisted, they leave one division.
-        const double g_exact = exact_branch ? g : 0.0;
+        // discriminant dt² + 4 (dt (2G/B − τ) + τ²) is (2τ − dt)² + 8 dt G / B, >= 0 for G >= 0,
+        // and n = ⌊½ − τ/dt + √disc / (2 dt)⌋. The step constants (1/B, 8 dt/B, 1/(2 dt), ...)
+        // are loop invariants: hoisted, they leave one division.
         const double t = value_of(tau);
-        const double disc = g_exact * (8.0 * dt / b_dt) + (2.0 * t - dt) * (2.0 * t - dt);
+        const double disc = g * (8.0 * dt / value_of(B)) + (2.0 * t - dt) * (2.0 * t - dt);
         const double n = krauss_floor(std::sqrt(disc) * (0.5 / dt) + (0.5 - t / dt));
         // h = ½ n (n − 1) B dt + n B τ = n (½ B dt n + B (τ − ½ dt))
         const R h(n * (half_b_dt2 * n + B * (tau - 0.5 * dt)));
-        const R exact = n * B + (G - h) / (n * dt + tau);
-        const R value = exact_branch ? exact : !room ? R{} : R(std::numeric_limits<double>::infinity());
-        return {value, G, h, n, m, branch};
+        return {n * B + (G - h) / (n * dt + tau), h, n};
     }
 
     /// SUMO's follow speed x (file comment): the safe speed, the case closer than s0 and the
@@ -296,17 +326,19 @@ struct KraussKernel {
     /// The common branch of `next_speed`, in two stages for integrators that run each over a
     /// block of vehicles (`MapStep`): two short dependency chains (the square root and the
     /// division are in the first) keep more vehicles in flight than one long one.
-    /// Stage 1: the safe speed v_safe (m/s, +∞ on a free road) and G, the distance available
-    /// for braking (m), from gap s (m) and leader speed v_l (m/s).
+    /// Stage 1: the safe speed v_safe (m/s) and G, the distance available for braking (m),
+    /// from gap s (m) and leader speed v_l (m/s).
     void common_safe_speed(double gap, double v_lead, double dt, double& v_safe, double& room) const
         requires(!Dawdle && std::is_same_v<T, double>)
     {
-        const auto sf = safe_speed(gap, v_lead, dt);
-        v_safe = sf.value;
-        room = sf.G;
+        // Only 0 < G < +∞ is common (stage 2 refuses the rest), so no selects: the exact formula
+        // for every vehicle, at max(G, 0) (a refused vehicle's result may be NaN; it is discarded).
+        room = braking_room(gap, v_lead, dt).G;
+        v_safe = exact_safe_speed(room, detail::max_of(room, 0.0), dt).value;
     }
 
-    /// Stage 2: where none of `next_speed`'s special cases applies — room to brake (G > 0), not
+    /// Stage 2: where none of `next_speed`'s special cases applies — room to brake (0 < G < +∞:
+    /// a vehicle on a free road is refused too, it is rare), not
     /// closer than s0 (g >= 0), no emergency refinement — v' in `speed` and true; false where
     /// one applies (`speed` is then meaningless and `next_speed` gives v'). Where it returns
     /// true, `speed` equals `next_speed`'s bit for bit: x = v_safe there, and since b_e >= b
@@ -323,7 +355,8 @@ struct KraussKernel {
         const double v_pos = detail::min_of(detail::min_of(max_speed, v + accel * dt), v_safe);
         const double v_hi = detail::max_of(v_pos, detail::max_of(0.0, v - emergency * dt));
         speed = v_hi < standstill_speed * dt ? 0.0 : v_hi;
-        return room > 0.0 && gap - min_gap >= 0.0 && !(wanted > refine_above);
+        return room > 0.0 && room < std::numeric_limits<double>::infinity() && gap - min_gap >= 0.0 &&
+               !(wanted > refine_above);
     }
 
     /// v' and its hand-derived partials in gap, own speed and leader speed (file comment).
