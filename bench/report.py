@@ -184,13 +184,14 @@ def sumo_section(path: pathlib.Path) -> list[str]:
         "0.08 % of its results: docs/models.md), `Krauss` = Krauss (σ = 0) + MapStep (SUMO's Krauss;",
         "`bench_sumo_throughput` is built with -fno-math-errno -fno-trapping-math, which lets it",
         "vectorise). Both IDM variants are paired with SUMO's IDM, traad's Krauss with SUMO's Krauss.",
-        (f"Each side is repeated {data['repetitions']} times (traad: Google Benchmark repetitions; SUMO: "
-         "pairs of runs) and the medians are compared. " if data.get("repetitions", 1) > 1 else "")
+        (f"Both sides are measured {data['repetitions']} times, interleaved (a run of traad's benchmarks, "
+         "then SUMO's pairs of runs, per round), and their medians are compared. "
+         if data.get("repetitions", 1) > 1 else "")
         + f"Measured in one run of `{data.get('command', 'bench/sumo_throughput.py')}` with {data['sumo_version']}"
         + (" (--quick)" if data.get("quick") else "") + f", {data.get('date', '?')}, on "
         f"{data['machine']['cpu']} ({data['machine']['cores']} cores; 1-minute load average "
         + (" → ".join(f"{x:.1f}" for x in load) if load else "not recorded") + "). To refresh only this section",
-        "(about 5 minutes; `bench/run.sh` runs it too when `sumo` is installed):",
+        "(about 10 minutes; `bench/run.sh` runs it too when `sumo` is installed):",
         "",
         "    cmake --build <bench build> -j 1 --target bench_sumo_throughput",
         "    /usr/bin/python3 bench/sumo_throughput.py <bench build>     # writes bench/results/sumo_comparison.json",

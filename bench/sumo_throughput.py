@@ -17,8 +17,8 @@ FLOW's IDM (lane speed 30 m/s) and SUMO's Krauss with sigma = 0 and its passenge
   edges beyond the distance it can cover; carFollowModel="IDM", and carFollowModel="Krauss"
   sigma="0". SUMO runs twice per model and N, for S and 3S steps; the difference of the two wall
   times over 2S·N is its vehicle-updates per second with loading and insertion taken out (the
-  total-time rate is reported too). Both sides are repeated (--repetitions, default 3: traad's
-Google Benchmark repetitions, SUMO's pairs of runs) and their medians compared. Every run must end with all N vehicles running, none
+  total-time rate is reported too). Both sides are repeated (--repetitions, default 5), interleaved
+(traad's benchmarks, then SUMO's pairs of runs, five times), and their medians compared. Every run must end with all N vehicles running, none
   teleported and no collision (SUMO's --duration-log.statistics), or the script stops.
 
 The ratio traad/SUMO divides the two rates, by wall time (traad: Google Benchmark's real time)
@@ -56,9 +56,10 @@ MODELS = {
                    'emergencyDecel="9" apparentDecel="4.5" tau="1" minGap="2.5" length="5" maxSpeed="13.89" '
                    'speedFactor="1" speedDev="0" sigma="0"/>'),
 }
-# SUMO steps S per size (it runs S and 3S): about 10^6 (N = 100000: 4·10^6) vehicle-updates in the
-# difference, well above the noise of loading the network and inserting the vehicles.
-SUMO_STEPS = {22: 20000, 1000: 500, 100000: 20}
+# SUMO steps S per size (it runs S and 3S): about 10^6 (N = 1000: 3·10^6, N = 100000: 4·10^6)
+# vehicle-updates in the difference, well above the noise of loading the network and inserting the
+# vehicles.
+SUMO_STEPS = {22: 20000, 1000: 1500, 100000: 20}
 QUICK_STEPS = {22: 2000, 1000: 50, 100000: 5}
 
 
@@ -145,42 +146,40 @@ def sumo_times(n, steps, tmp, model):
     return wall, cpu, edges
 
 
-def sumo_rate(n, s, tmp, model, repetitions):
-    """SUMO's vehicle-updates per second (wall and CPU) from runs of s and 3s steps: the median
-    over `repetitions` such pairs (each pair's rate is in the lists)."""
-    pairs = []
-    for _ in range(repetitions):
-        w1, c1, edges = sumo_times(n, s, tmp, model)
-        w3, c3, _ = sumo_times(n, 3 * s, tmp, model)
-        pairs.append({"wall_s": [w1, w3], "cpu_s": [c1, c3],
-                      "updates_per_s": n * 2 * s / (w3 - w1) if w3 > w1 else float("nan"),
-                      "updates_per_cpu_s": n * 2 * s / (c3 - c1) if c3 > c1 else float("nan"),
-                      "updates_per_s_including_load": n * 3 * s / w3})
+def sumo_pair(n, s, tmp, model):
+    """One pair of SUMO runs, s and 3s steps: wall and CPU times, the number of edges, and the
+    vehicle-updates per second of their difference (wall and CPU) and of the longer run."""
+    w1, c1, edges = sumo_times(n, s, tmp, model)
+    w3, c3, _ = sumo_times(n, 3 * s, tmp, model)
+    return edges, {"wall_s": [w1, w3], "cpu_s": [c1, c3],
+                   "updates_per_s": n * 2 * s / (w3 - w1) if w3 > w1 else float("nan"),
+                   "updates_per_cpu_s": n * 2 * s / (c3 - c1) if c3 > c1 else float("nan"),
+                   "updates_per_s_including_load": n * 3 * s / w3}
+
+
+def sumo_rate(pairs, s):
+    """SUMO's rates from its pairs of runs: the medians, with each pair's rate listed."""
     median = lambda key: statistics.median(p[key] for p in pairs)
-    return edges, {"steps": [s, 3 * s], "repetitions": repetitions,
-                   "wall_s": pairs[0]["wall_s"], "cpu_s": pairs[0]["cpu_s"],
-                   "updates_per_s": median("updates_per_s"), "updates_per_cpu_s": median("updates_per_cpu_s"),
-                   "updates_per_s_including_load": median("updates_per_s_including_load"),
-                   "updates_per_s_runs": [p["updates_per_s"] for p in pairs],
-                   "updates_per_cpu_s_runs": [p["updates_per_cpu_s"] for p in pairs]}
+    return {"steps": [s, 3 * s], "repetitions": len(pairs),
+            "wall_s": pairs[0]["wall_s"], "cpu_s": pairs[0]["cpu_s"],
+            "updates_per_s": median("updates_per_s"), "updates_per_cpu_s": median("updates_per_cpu_s"),
+            "updates_per_s_including_load": median("updates_per_s_including_load"),
+            "updates_per_s_runs": [p["updates_per_s"] for p in pairs],
+            "updates_per_cpu_s_runs": [p["updates_per_cpu_s"] for p in pairs]}
 
 
-def traad_rates(build, min_time, tmp, repetitions):
-    """traad's vehicle-steps per second (wall, CPU) per (benchmark, N): the medians of
-    `repetitions` Google Benchmark repetitions."""
+def traad_rates(build, min_time, tmp):
+    """traad's vehicle-steps per second (wall, CPU) per (benchmark, N), one run of every benchmark."""
     exe = pathlib.Path(build) / "bench" / "sumo_throughput"
     if not exe.exists():
         raise RuntimeError(f"{exe} not found: build the benchmarks first (make bench)")
     out = pathlib.Path(tmp) / "traad.json"
     subprocess.run([str(exe), f"--benchmark_min_time={min_time}", f"--benchmark_out={out}",
-                    f"--benchmark_repetitions={repetitions}", "--benchmark_report_aggregates_only=true",
                     "--benchmark_out_format=json"], check=True, stdout=subprocess.DEVNULL)
     data = json.loads(out.read_text())
     rates = {}
     for b in data["benchmarks"]:
-        if b.get("run_type") == "aggregate" and b.get("aggregate_name") != "median":
-            continue
-        name, n = b["run_name"].split("/")[:2]
+        name, n = b["name"].split("/")[:2]
         scale = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
         # vehicle-steps per second of wall time and of CPU time
         rates[(name, int(n))] = (int(n) / (b["real_time"] * scale), int(n) / (b["cpu_time"] * scale))
@@ -194,8 +193,8 @@ def main() -> int:
     ap.add_argument("--min-time", type=float, default=0.5)
     ap.add_argument("--quick", action="store_true", help="fewer SUMO steps and a short traad run")
     ap.add_argument("--sizes", type=int, nargs="+", choices=SIZES, default=SIZES, help="a subset of N (checks)")
-    ap.add_argument("--repetitions", type=int, default=3,
-                    help="traad's benchmark repetitions and SUMO's run pairs; the medians are compared")
+    ap.add_argument("--repetitions", type=int, default=5,
+                    help="rounds of traad's benchmarks and SUMO's pairs of runs; the medians are compared")
     args = ap.parse_args()
     if shutil.which("sumo") is None or shutil.which("netconvert") is None:
         print("sumo_throughput: sumo and netconvert are needed (scripts/install-deps.sh --sumo)")
@@ -204,13 +203,24 @@ def main() -> int:
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         repetitions = 1 if args.quick else max(1, args.repetitions)
-        rates, context = traad_rates(args.build, 0.05 if args.quick else args.min_time, tmp, repetitions)
+        # The repetitions interleave the two simulators (traad's benchmarks, then SUMO's pairs of
+        # runs for every N and model), so both sample the same stretches of a shared machine.
+        traad_runs, pairs, edges_of, context = [], {}, {}, {}
+        for _ in range(repetitions):
+            rates_r, context = traad_rates(args.build, 0.05 if args.quick else args.min_time, tmp)
+            traad_runs.append(rates_r)
+            for n in args.sizes:
+                for model in MODELS:
+                    edges_of[n], pair = sumo_pair(n, steps_for[n], tmp, model)
+                    pairs.setdefault((n, model), []).append(pair)
+        rates = {key: tuple(statistics.median(run[key][k] for run in traad_runs) for k in (0, 1))
+                 for key in traad_runs[0]}
         version = check([shutil.which("sumo"), "--version"], tmp).stdout.splitlines()[0]
         cases = []
         for n in args.sizes:
             s = steps_for[n]
-            edges, idm = sumo_rate(n, s, tmp, "idm", repetitions)
-            _, krauss = sumo_rate(n, s, tmp, "krauss", repetitions)
+            edges = edges_of[n]
+            idm, krauss = sumo_rate(pairs[(n, "idm")], s), sumo_rate(pairs[(n, "krauss")], s)
             sumo_wall, sumo_cpu = idm["updates_per_s"], idm["updates_per_cpu_s"]
             euler, compat, ours = rates[("euler", n)], rates[("sumo", n)], rates[("krauss", n)]
             case = {
