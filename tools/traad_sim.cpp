@@ -93,7 +93,7 @@ const std::set<std::string>& known_keys() {
         "delta",         "min_gap",         "vehicle_length", "floor_interaction",     "integrator",
         "dt",            "steps",           "seed",          "stepping",               "emergency_deceleration",
         "max_speed",     "output",          "initial",       "vehicles",               "initial_speed",
-        "position_noise", "sigma"};
+        "position_noise", "sigma",         "libm_power"};
     return keys;
 }
 
@@ -370,7 +370,7 @@ struct Scenario {
 // map model, so its update is the map step x' = x + v' dt (integrator = map, or sumo: the same).
 void read_krauss(const ScenarioFile& f, Scenario& s) {
     f.word("preset", {"sumo"}, "sumo");
-    for (const char* key : {"desired_speed", "delta", "floor_interaction", "stepping"})
+    for (const char* key : {"desired_speed", "delta", "floor_interaction", "stepping", "libm_power"})
         f.forbid(key, "only with model = idm (Krauss's speed limit is max_speed)");
     auto& k = s.krauss;
     k.max_acceleration = f.number("max_acceleration", k.max_acceleration, kPositive);
@@ -402,8 +402,9 @@ void read_idm(const ScenarioFile& f, Scenario& s) {
         s.sumo.stepping = f.number("stepping", s.sumo.stepping, kPositive);
         s.sumo.emergency_deceleration = f.number("emergency_deceleration", s.sumo.emergency_deceleration, kPositive);
         s.sumo.max_speed = f.number("max_speed", s.sumo.max_speed, kPositive);
+        s.sumo.libm_power = f.flag("libm_power", s.sumo.libm_power);
     } else {
-        for (const char* key : {"stepping", "emergency_deceleration", "max_speed"})
+        for (const char* key : {"stepping", "emergency_deceleration", "max_speed", "libm_power"})
             f.forbid(key, "only with integrator = sumo");
         p.floor_interaction = f.flag("floor_interaction", false);
     }

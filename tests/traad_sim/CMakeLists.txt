@@ -9,7 +9,7 @@ set(_bad "${CMAKE_CURRENT_SOURCE_DIR}/bad")
 
 find_package(Python3 COMPONENTS Interpreter QUIET)
 if(Python3_Interpreter_FOUND)
-  foreach(_case ring_euler ring_sumo lane figure_eight_summary)
+  foreach(_case ring_euler ring_sumo ring_sumo_libm lane figure_eight_summary)
     add_test(NAME traad_sim_${_case}
       COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/check_good.py" "${_exe}" "${_good}" ${_case}
         "${CMAKE_CURRENT_BINARY_DIR}/out")
@@ -29,6 +29,8 @@ set(_cases
   "duplicate|${_bad}/duplicate.txt|1|duplicate.txt:5: dt: set twice \\(first on line 3\\)"
   "length_on_figure_eight|${_bad}/length_on_figure_eight.txt|1|length_on_figure_eight.txt:2: length: only with road = ring"
   "stepping_with_euler|${_bad}/stepping_with_euler.txt|1|stepping_with_euler.txt:4: stepping: only with integrator = sumo"
+  "libm_power_with_euler|${_bad}/libm_power_with_euler.txt|1|libm_power_with_euler.txt:4: libm_power: only with integrator = sumo"
+  "libm_power_not_a_flag|${_bad}/libm_power_not_a_flag.txt|1|libm_power_not_a_flag.txt:5: libm_power = 'yes': expected true or false"
   "missing_dt|${_bad}/missing_dt.txt|1|missing_dt.txt: dt: missing"
   "small_delta|${_bad}/small_delta.txt|1|small_delta.txt:3: delta = '0.5': expected a finite number >= 1"
   "csv_header|${_bad}/uses_csv.txt^-i^${_bad}/csv_header.csv|1|csv_header.csv:1: expected the header `id,x,v`"

@@ -81,7 +81,7 @@ def close(a, b, tol=1e-12):
     return abs(a - b) <= tol * max(1.0, abs(b))
 
 
-def check_trace(steps, road, length, dt, n_steps, step_fn, initial=None):
+def check_trace(steps, road, length, dt, n_steps, step_fn, initial=None, tol=1e-12):
     assert len(steps) == n_steps + 1, (len(steps), n_steps)
     ids = [r[0] for r in steps[0][1]]
     if initial is not None:
@@ -99,7 +99,7 @@ def check_trace(steps, road, length, dt, n_steps, step_fn, initial=None):
         lead = leaders(road, length, xs, vs)
         for i, (vid, x, v, a) in enumerate(rows):
             x_exp, v_exp = step_fn(xs[i], vs[i], lead[i][0], lead[i][1], v)
-            assert close(v, v_exp), (k, vid, v, v_exp)
+            assert close(v, v_exp, tol), (k, vid, v, v_exp)
             assert x == x_exp, (k, vid, x, x_exp)
             assert a == (v - vs[i]) / dt, (k, vid, a)
     print(f"{len(steps)} states of {len(ids)} vehicles recomputed")
@@ -121,7 +121,7 @@ def main() -> int:
             return x + v * dt, max(0.0, v + idm_acceleration(p, v, vl, spacing - p["l"], False) * dt)
 
         check_trace(read_trace(out), "ring", 260.0, dt, 200, step)
-    elif case == "ring_sumo":
+    elif case in ("ring_sumo", "ring_sumo_libm"):
         p, dt = FLOW, 0.1
 
         def step(x, v, spacing, vl, v_traced):
@@ -129,7 +129,9 @@ def main() -> int:
             return x + v_traced * dt, sumo_speed(p, v, vl, spacing - p["l"], dt, 0.025, 9.0, 55.55)
 
         initial = [("car_a", 71.25, 0.0), ("car_b", 40.0, 5.5), ("car_c", 10.5, 3.0)]
-        check_trace(read_trace(out), "ring", 100.0, dt, 300, step, initial)
+        # libm_power = true: traad calls pow as SUMO and this script do, so v' is the same bits.
+        check_trace(read_trace(out), "ring", 100.0, dt, 300, step, initial,
+                    tol=0.0 if case == "ring_sumo_libm" else 1e-12)
     elif case == "lane":
         p, dt = TREIBER, 0.05
 
