@@ -264,6 +264,60 @@ def sumo_section(path: pathlib.Path) -> list[str]:
     return out
 
 
+FORWARD_ROWS = [
+    ("idm_euler", "IDM + explicit Euler (the paper's)"),
+    ("idm_semi_implicit", "IDM + semi-implicit Euler"),
+    ("idm_ballistic", "IDM + ballistic"),
+    ("idm_rk4", "IDM + RK4"),
+    ("sumo_idm", "SUMO-compatible IDM + SumoEuler, K = 1"),
+    ("sumo_idm_k4", "SUMO-compatible IDM + SumoEuler, K = 4"),
+    ("krauss", "Krauss σ = 0 + MapStep"),
+    ("krauss_dawdling", "Krauss σ = 0.5 + MapStep"),
+    ("newell", "Newell + MapStep"),
+]
+
+
+def forward_section(path: pathlib.Path) -> list[str]:
+    """Forward throughput of every model × integrator pair (bench/forward_throughput.cpp)."""
+    data = json.loads(path.read_text())
+    ctx = data["context"]
+    scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}
+    # The median of the repetitions when there are several, else the single run; CPU time.
+    medians = [b for b in data["benchmarks"] if b.get("aggregate_name") == "median"]
+    chosen = medians or [b for b in data["benchmarks"] if b.get("run_type", "iteration") == "iteration"]
+    ns = {}
+    for b in chosen:
+        name, n = b["run_name"].split("/")[:2] if "run_name" in b else b["name"].split("/")[:2]
+        ns[(name, int(n))] = b["cpu_time"] * scale[b["time_unit"]] / int(n)
+    sizes = sorted({n for _, n in ns})
+    reps = max((b.get("repetitions", 1) for b in data["benchmarks"]), default=1)
+    out = ["## Forward throughput, model × integrator (`bench/forward_throughput.cpp`)", "",
+           "One forward step of N vehicles on the rings of the SUMO comparison below (Sugiyama density,",
+           "the same initial state from rest, dt = 0.1 s), in place, buffers reused; CPU time per",
+           "vehicle-step (and vehicle-steps per CPU second)"
+           + (f", the median of {reps} repetitions" if reps > 1 else "") + f"; {ctx.get('date', '?')}. "
+           "Compiled with -fno-math-errno -fno-trapping-math, which lets Krauss vectorise. To refresh:", "",
+           "    cmake --build <bench build> -j 1 --target bench_forward_throughput",
+           "    <bench build>/bench/forward_throughput --benchmark_repetitions=3 \\",
+           "        --benchmark_out=bench/results/forward_throughput.json --benchmark_out_format=json",
+           "    python3 bench/report.py bench/results docs/benchmarks.md", "",
+           "| model + integrator | " + " | ".join(f"N = {n}" for n in sizes) + " | N = 100000 / N = 1000 |",
+           "|---|" + "---|" * (len(sizes) + 1)]
+    for key, label in FORWARD_ROWS:
+        if not all((key, n) in ns for n in sizes):
+            continue
+        cells = [f"{ns[(key, n)]:.2f} ns ({1e9 / ns[(key, n)]:.3g}/s)" for n in sizes]
+        growth = f"{ns[(key, 100000)] / ns[(key, 1000)]:.2f}" if (key, 1000) in ns and (key, 100000) in ns else "?"
+        out.append(f"| {label} | " + " | ".join(cells) + f" | {growth} |")
+    out += ["", "Every pair is O(N) per step: the cost per vehicle-step is flat from N = 1000 to N = 100000",
+            "up to the last column's factor, which is memory (at N = 100000 the state, the leaders and",
+            "RK4's stages no longer fit in the caches). At N = 22 the fixed cost of a step (the leader",
+            "pass's set-up, the vector loop's remainder) is spread over few vehicles. Krauss with σ > 0",
+            "does not vectorise: its dawdling draw (a counter-based hash per vehicle and step,",
+            "core/random.hpp) is scalar."]
+    return out
+
+
 ENV_TITLES = {"ring": "RingEnv (FLOW's ring, 22 vehicles, 260 m)",
               "figure_eight": "FigureEightEnv<FigureEight> (FLOW's figure-eight, 14 vehicles)"}
 
@@ -391,6 +445,9 @@ def main() -> None:
         lines += ["", "## CVODES (`bench/cvodes.cpp`)", "",
                   "Copied from docs/cvodes.md, where `bench/cvodes_report.py` writes it from bench/results/cvodes.json.",
                   block.replace("\n### ", "\n### CVODES: ")]
+    forward = results / "forward_throughput.json"
+    if forward.exists():
+        lines += [""] + forward_section(forward)
     sumo = results / "sumo_comparison.json"
     if sumo.exists():
         lines += [""] + sumo_section(sumo)

@@ -17,9 +17,11 @@ nproc >> "$results/machine.txt"
 for exe in "$build"/bench/*; do
   [ -x "$exe" ] && [ -f "$exe" ] || continue
   name=$(basename "$exe")
-  # The environments' steps/s (issue 6's target) on a shared machine: the median of 5 repetitions.
+  # The environments' steps/s (issue 6's target) on a shared machine: the median of 5 repetitions;
+  # the model × integrator throughput table: the median of 3.
   repetitions=1
   [ "$name" = env_step ] && repetitions=5
+  [ "$name" = forward_throughput ] && repetitions=3
   echo "== $name (min time ${min_time} s, ${repetitions} repetition(s))"
   "$exe" --benchmark_min_time="$min_time" --benchmark_repetitions="$repetitions" \
     --benchmark_out="$results/$name.json" --benchmark_out_format=json

@@ -219,6 +219,14 @@ struct KraussKernel {
     /// (NUMERICAL_EPS_SPEED = 0.1 NUMERICAL_EPS TS, 1e-5 m/s at dt = 0.1 s) when it is not at a stop.
     static constexpr double standstill_speed = 1e-4;
 
+    /// The emergency refinement applies where the follow speed asks for a deceleration above
+    /// this (m/s²): b + ε, or +∞ when b_e = b (never). One comparison with a loop invariant: a
+    /// select on the invariant `b != b_e` inside the comparison keeps GCC from vectorising.
+    double refine_threshold() const {
+        return value_of(decel) != value_of(emergency) ? value_of(decel) + numerical_eps
+                                                      : std::numeric_limits<double>::infinity();
+    }
+
     /// The safe speed (file comment) from the gap s (m) and the leader's speed (m/s).
     template <class S>
     KraussSafeSpeed<promote_t<S, T>> safe_speed(const S& gap, const S& v_lead, double dt) const {
@@ -283,7 +291,7 @@ struct KraussKernel {
         const double gv = value_of(g);
         const R x0 = gv >= 0.0 ? v_safe : detail::max_of(R(v - emergency * dt), R{});
         const R wanted = (v - x0) * (1.0 / dt);
-        const bool refine = value_of(decel) != value_of(emergency) && value_of(wanted) > value_of(decel) + numerical_eps;
+        const bool refine = value_of(wanted) > refine_threshold();
         const R g_guarded = gv > 0.0 ? g : R(1.0);
         const R leader_brake = v_lead * v_lead * (0.5 / decel);
         const R e = g_guarded + leader_brake;
@@ -348,15 +356,11 @@ struct KraussKernel {
         requires(!Dawdle && std::is_same_v<T, double>)
     {
         const double wanted = (v - v_safe) * (1.0 / dt);
-        // One comparison with a loop invariant (b = b_e never refines): a select on the
-        // invariant `decel != emergency` would keep GCC from vectorising the loop.
-        const double refine_above =
-            decel != emergency ? decel + numerical_eps : std::numeric_limits<double>::infinity();
         const double v_pos = detail::min_of(detail::min_of(max_speed, v + accel * dt), v_safe);
         const double v_hi = detail::max_of(v_pos, detail::max_of(0.0, v - emergency * dt));
         speed = v_hi < standstill_speed * dt ? 0.0 : v_hi;
         return room > 0.0 && room < std::numeric_limits<double>::infinity() && gap - min_gap >= 0.0 &&
-               !(wanted > refine_above);
+               !(wanted > refine_threshold());
     }
 
     /// v' and its hand-derived partials in gap, own speed and leader speed (file comment).
@@ -394,7 +398,7 @@ private:
         const double inv_dt = 1.0 / dt;
         C wanted{(v - x0.value) * inv_dt};
         for (std::size_t j = 0; j < wanted.d.size(); ++j) wanted.d[j] = ((j == 1 ? R(1.0) : R{}) - x0.d[j]) * inv_dt;
-        const bool refine = value_of(decel) != value_of(emergency) && value_of(wanted.value) > value_of(decel) + numerical_eps;
+        const bool refine = value_of(wanted.value) > refine_threshold();
         if (!refine) return x0;
 
         const R g_guarded = gv > 0.0 ? g : R(1.0);
