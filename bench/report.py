@@ -312,9 +312,12 @@ def forward_section(path: pathlib.Path) -> list[str]:
     out += ["", "Every pair is O(N) per step: the cost per vehicle-step is flat from N = 1000 to N = 100000",
             "up to the last column's factor, which is memory (at N = 100000 the state, the leaders and",
             "RK4's stages no longer fit in the caches). At N = 22 the fixed cost of a step (the leader",
-            "pass's set-up, the vector loop's remainder) is spread over few vehicles. Krauss with σ > 0",
-            "does not vectorise: its dawdling draw (a counter-based hash per vehicle and step,",
-            "core/random.hpp) is scalar."]
+            "pass's set-up, the vector loop's remainder) is spread over few vehicles. Every loop",
+            "vectorises (AVX-512). Krauss with σ > 0 runs the full update for every vehicle (its",
+            "dawdling draw, a counter-based hash per vehicle and step, core/random.hpp, enters every",
+            "case, so there is no common branch): about twice σ = 0's cost. RK4 is four passes, each",
+            "with the road's leader pass; SUMO's IDM with K = 4 chains four sub-steps of three",
+            "divisions each, and that chain, not the operation count, sets its time."]
     return out
 
 

@@ -266,18 +266,30 @@ private:
                         }
                     }
                 } else {
-                    // Every array is read or written at index i only (stage_v may be vs).
-                    TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-                    for (std::size_t i = 0; i < n; ++i) {
-                        const S a = kernel.acceleration(vs[i], v_lead[i], S(spacing[i] - len));
-                        const S vi = vs[i];
-                        sx[i] = first ? S(w * vi) : S(sx[i] + w * vi);
-                        sv[i] = first ? S(w * a) : S(sv[i] + w * a);
-                        if (!last) {
-                            stage_x[i] = x0[i] + c * vi;
-                            stage_v[i] = v0[i] + c * a;
+                    // Every array is read or written at index i only (stage_v may be vs). The
+                    // first and the last stage are compile-time cases: a run-time flag in the
+                    // loop would keep GCC from vectorising it.
+                    auto stage_loop = [&]<bool First, bool Last>() {
+                        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+                        for (std::size_t i = 0; i < n; ++i) {
+                            const S a = kernel.acceleration(vs[i], v_lead[i], S(spacing[i] - len));
+                            const S vi = vs[i];
+                            if constexpr (First) {
+                                sx[i] = S(w * vi);
+                                sv[i] = S(w * a);
+                            } else {
+                                sx[i] = S(sx[i] + w * vi);
+                                sv[i] = S(sv[i] + w * a);
+                            }
+                            if constexpr (!Last) {
+                                stage_x[i] = x0[i] + c * vi;
+                                stage_v[i] = v0[i] + c * a;
+                            }
                         }
-                    }
+                    };
+                    if (first) stage_loop.template operator()<true, false>();
+                    else if (last) stage_loop.template operator()<false, true>();
+                    else stage_loop.template operator()<false, false>();
                 }
             }
         });
