@@ -62,22 +62,56 @@ public:
                  Leaders<S>& leaders) const {
         static_assert(std::is_same_v<promote_t<S, typename Model::Scalar>, S>,
                       "the state scalar must carry the model's scalar (use a dual state with dual parameters)");
-        if constexpr (std::is_same_v<S, double>) {
-            road.leaders(in, t, leaders);
-            const std::size_t n = in.size();
-            out.resize(n);
-            const double* x = in.x.data();
-            const double* v = in.v.data();
-            const double* spacing = leaders.spacing.data();
-            const double* v_lead = leaders.v_lead.data();
-            model.with_kernel([&](const auto kernel) TRAAD_FLATTEN {
-                if constexpr (has_common_branch<decltype(kernel)>)
-                    common_first(*this, kernel, n, t, x, v, spacing, v_lead, out.x.data(), out.v.data());
-                else
-                    detail::each_vehicle(*this, kernel, n, t, x, v, spacing, v_lead, out.x.data(), out.v.data());
-            });
-        } else {
-            detail::advance_each_vehicle(*this, model, road, in, t, out, leaders);
+        detail::advance_each_vehicle(*this, model, road, in, t, out, leaders);
+    }
+
+    /// The forward loop over the vehicles for a kernel with a common branch in two stages
+    /// (Krauss with σ = 0: `common_safe_speed`, `common_speed`), which `advance` runs through
+    /// detail::advance_each_vehicle. In blocks: the two stages for every vehicle of the block
+    /// (each loop branch-free, so it vectorises), then the full `vehicle_step` for the vehicles
+    /// the common branch refused. A refused vehicle keeps its input state until then, so x_out
+    /// may be x and v_out may be v. Same results as the plain loop, bit for bit. The kernel is
+    /// a copy and dt a local: read through a reference, they could alias the outputs.
+    template <class Kernel>
+        requires requires(const Kernel& k, double value, double& out) {
+            k.common_safe_speed(value, value, value, out, out);
+            { k.common_speed(value, value, value, value, value, out) } -> std::same_as<bool>;
+        }
+    void vehicle_loop(const Kernel kernel, std::size_t n, double t, const double* x, const double* v,
+                      const double* spacing, const double* v_lead, double* x_out, double* v_out) const {
+        constexpr std::size_t block = 256;
+        std::array<double, block> v_safe, room;
+        std::array<double, block> refused;  // 1 or 0, doubles: the vector width of the speeds
+        const double dt = dt_;
+        const double len = kernel.length;
+        for (std::size_t begin = 0; begin < n; begin += block) {
+            const std::size_t count = std::min(block, n - begin);
+            const double* xb = x + begin;
+            const double* vb = v + begin;
+            const double* sb = spacing + begin;
+            const double* lb = v_lead + begin;
+            double* xo = x_out + begin;
+            double* vo = v_out + begin;
+            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+            for (std::size_t j = 0; j < count; ++j) kernel.common_safe_speed(sb[j] - len, lb[j], dt, v_safe[j], room[j]);
+            std::size_t refusals = 0;
+            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+            for (std::size_t j = 0; j < count; ++j) {
+                double v_new = 0.0;
+                const bool ok = kernel.common_speed(vb[j], sb[j] - len, v_safe[j], room[j], dt, v_new);
+                xo[j] = ok ? xb[j] + v_new * dt : xb[j];
+                vo[j] = ok ? v_new : vb[j];
+                refused[j] = ok ? 0.0 : 1.0;
+                refusals += ok ? 0 : 1;
+            }
+            if (refusals == 0) continue;
+            for (std::size_t j = 0; j < count; ++j) {
+                if (refused[j] == 0.0) continue;
+                const std::size_t i = begin + j;
+                const auto next = vehicle_step(kernel, x[i], v[i], spacing[i], v_lead[i], VehicleContext{t, i});
+                x_out[i] = next.x;
+                v_out[i] = next.v;
+            }
         }
     }
 
@@ -119,58 +153,6 @@ public:
     }
 
 private:
-    // A kernel whose update has a common branch in two stages (Krauss with σ = 0).
-    template <class Kernel>
-    static constexpr bool has_common_branch = requires(const Kernel& k, double value, double& out) {
-        k.common_safe_speed(value, value, value, out, out);
-        { k.common_speed(value, value, value, value, value, out) } -> std::same_as<bool>;
-    };
-
-    // The forward step for a kernel with a common branch, in blocks: the kernel's two stages
-    // for every vehicle of the block (each loop branch-free, so it vectorises), then the full
-    // `vehicle_step` for the vehicles the common branch refused. A refused vehicle keeps its
-    // input state until then, so x_out may be x and v_out may be v here too. The step and the
-    // kernel are copies (see detail::each_vehicle). Same results as `each_vehicle`, bit for bit.
-    template <class Kernel>
-    static void common_first(const MapStep step, const Kernel kernel, std::size_t n, double t, const double* x,
-                             const double* v, const double* spacing, const double* v_lead, double* x_out,
-                             double* v_out) {
-        constexpr std::size_t block = 256;
-        std::array<double, block> v_safe, room;
-        std::array<double, block> refused;  // 1 or 0, doubles: the vector width of the speeds
-        const double dt = step.dt_;
-        const double len = kernel.length;
-        for (std::size_t begin = 0; begin < n; begin += block) {
-            const std::size_t count = std::min(block, n - begin);
-            const double* xb = x + begin;
-            const double* vb = v + begin;
-            const double* sb = spacing + begin;
-            const double* lb = v_lead + begin;
-            double* xo = x_out + begin;
-            double* vo = v_out + begin;
-            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-            for (std::size_t j = 0; j < count; ++j) kernel.common_safe_speed(sb[j] - len, lb[j], dt, v_safe[j], room[j]);
-            std::size_t refusals = 0;
-            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-            for (std::size_t j = 0; j < count; ++j) {
-                double v_new = 0.0;
-                const bool ok = kernel.common_speed(vb[j], sb[j] - len, v_safe[j], room[j], dt, v_new);
-                xo[j] = ok ? xb[j] + v_new * dt : xb[j];
-                vo[j] = ok ? v_new : vb[j];
-                refused[j] = ok ? 0.0 : 1.0;
-                refusals += ok ? 0 : 1;
-            }
-            if (refusals == 0) continue;
-            for (std::size_t j = 0; j < count; ++j) {
-                if (refused[j] == 0.0) continue;
-                const std::size_t i = begin + j;
-                const auto next = step.vehicle_step(kernel, x[i], v[i], spacing[i], v_lead[i], VehicleContext{t, i});
-                x_out[i] = next.x;
-                v_out[i] = next.v;
-            }
-        }
-    }
-
     // The step and its Jacobian entries. Every array is read or written at index i only
     // (x_out may be x, v_out may be v), so the loop has no loop-carried dependence.
     template <class Kernel>

@@ -29,7 +29,6 @@
 #include <cstddef>
 #include <string_view>
 #include <type_traits>
-#include <utility>
 
 #include "traad/autodiff/dual.hpp"
 #include "traad/core/config.hpp"
@@ -41,33 +40,6 @@
 #include "traad/road/leaders.hpp"
 
 namespace traad {
-
-namespace detail {
-
-/// `model.with_kernel(dt, f)` (a kernel for this step's dt, e.g. SumoIdm's with its sub-step
-/// count fixed at compile time) when the model offers it, else `model.with_kernel(f)`.
-template <class Model, class F>
-decltype(auto) with_step_kernel(const Model& model, double dt, F&& f) {
-    if constexpr (requires { model.with_kernel(dt, f); })
-        return model.with_kernel(dt, std::forward<F>(f));
-    else
-        return model.with_kernel(std::forward<F>(f));
-}
-
-/// A model seen through `with_step_kernel` for one dt: what `advance_each_vehicle` is given, so
-/// its loop runs on the step's kernel.
-template <class Model>
-struct StepKernelModel {
-    const Model& model;
-    double dt;
-
-    template <class F>
-    decltype(auto) with_kernel(F&& f) const {
-        return with_step_kernel(model, dt, std::forward<F>(f));
-    }
-};
-
-}  // namespace detail
 
 /// A SUMO-style speed-map model: its next speed and hand-derived derivatives (see the file comment).
 template <class M>
@@ -104,7 +76,7 @@ public:
         static_assert(std::is_same_v<promote_t<S, typename Model::Scalar>, S>,
                       "the state scalar must carry the model's scalar (use a dual state with dual parameters)");
         model.check_speeds(in, "SumoEuler");
-        detail::advance_each_vehicle(*this, detail::StepKernelModel<Model>{model, dt_}, road, in, t, out, leaders);
+        detail::advance_each_vehicle(*this, model, road, in, t, out, leaders);
     }
 
     /// One step and its hand-derived step Jacobian (and, if `params` is given, ∂(x', v')/∂θ).

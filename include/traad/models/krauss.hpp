@@ -345,10 +345,9 @@ struct KraussKernel {
         v_safe = exact_safe_speed(room, detail::max_of(room, 0.0), dt).value;
     }
 
-    /// Stage 2: where none of `next_speed`'s special cases applies — room to brake (0 < G < +∞:
-    /// a vehicle on a free road is refused too, it is rare), not
-    /// closer than s0 (g >= 0), no emergency refinement — v' in `speed` and true; false where
-    /// one applies (`speed` is then meaningless and `next_speed` gives v'). Where it returns
+    /// Stage 2: where none of `next_speed`'s special cases applies — room to brake (0 < G < +∞;
+    /// a vehicle on a free road is refused too, it is rare), not closer than s0 (g >= 0), no
+    /// emergency refinement — v' in `speed` and true; false where one applies (`speed` is then meaningless and `next_speed` gives v'). Where it returns
     /// true, `speed` equals `next_speed`'s bit for bit: x = v_safe there, and since b_e >= b
     /// the bounds reduce to v' = max(v_pos, max(0, v − b_e dt)) (v_pos >= max(0, v − b_e dt)
     /// gives v_hi = v_pos; else v_hi = max(0, v − b_e dt)), then the snap to a standstill.
