@@ -222,10 +222,10 @@ if(TRAAD_BUILD_BENCHMARKS)
     set_target_properties(${_target} PROPERTIES
       OUTPUT_NAME "${_name}"
       RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bench")
-    if(_name MATCHES "^(sumo|forward)_throughput$")
+    if(_name STREQUAL "forward_throughput")
       # The Krauss step (models/krauss.hpp) vectorises with GCC only when sqrt need not set errno
       # and a float-to-integer conversion may not trap; both are true of traad's inputs (the
-      # discriminant is clamped at 0, the conversions are clamped to ±2^52). Only the two throughput targets:
+      # discriminant is clamped at 0, the conversions are clamped to ±2^52). Only this target:
       # the library's users choose their own flags, and the other benchmarks keep the defaults.
       target_compile_options(${_target} PRIVATE
         $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno -fno-trapping-math>)

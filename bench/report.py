@@ -168,7 +168,7 @@ def sumo_section(path: pathlib.Path) -> list[str]:
     data = json.loads(path.read_text())
     load = data["machine"].get("load_average_1min", [])
     out = [
-        "## traad and SUMO on the same rings (`bench/sumo_throughput.cpp`, `bench/sumo_throughput.py`)",
+        "## traad and SUMO on the same rings (`bench/sumo_throughput.py`, `bench/forward_throughput.cpp`)",
         "",
         "N vehicles on a ring at the Sugiyama density (260 m per 22 vehicles), dt = 0.1 s, the same",
         "initial state (evenly spaced, nudged, from rest), two models with the same parameters in both",
@@ -182,7 +182,7 @@ def sumo_section(path: pathlib.Path) -> list[str]:
         "`Euler` = Idm + ExplicitEuler, `SUMO-compatible` = SumoIdm + SumoEuler (SUMO's arithmetic, with",
         "(u/v0)^4 correctly rounded where SUMO calls glibc's `pow`, which differs from it by one ulp in",
         "0.08 % of its results: docs/models.md), `Krauss` = Krauss (σ = 0) + MapStep (SUMO's Krauss;",
-        "`bench_sumo_throughput` is built with -fno-math-errno -fno-trapping-math, which lets it",
+        "`bench_forward_throughput` is built with -fno-math-errno -fno-trapping-math, which lets it",
         "vectorise). Both IDM variants are paired with SUMO's IDM, traad's Krauss with SUMO's Krauss.",
         (f"Both sides are measured {data['repetitions']} times, interleaved (a run of traad's benchmarks, "
          "then SUMO's pairs of runs, per round), and their medians are compared. "
@@ -193,7 +193,7 @@ def sumo_section(path: pathlib.Path) -> list[str]:
         + (" → ".join(f"{x:.1f}" for x in load) if load else "not recorded") + "). To refresh only this section",
         "(about 10 minutes; `bench/run.sh` runs it too when `sumo` is installed):",
         "",
-        "    cmake --build <bench build> -j 1 --target bench_sumo_throughput",
+        "    cmake --build <bench build> -j 1 --target bench_forward_throughput",
         "    /usr/bin/python3 bench/sumo_throughput.py <bench build>     # writes bench/results/sumo_comparison.json",
         "    python3 bench/report.py bench/results docs/benchmarks.md",
         "",
@@ -240,7 +240,7 @@ def sumo_section(path: pathlib.Path) -> list[str]:
                 per[(traad_key, c["vehicles"])] = 1e9 / r[3]
     if all((k, n) in per for k in ("krauss", "sumo", "euler") for n in (1000, 100000)):
         out += ["", "What limits the Krauss and SUMO-compatible rows (`perf record` and A/B builds of",
-                "`bench_sumo_throughput`, GCC 12 with -march=native on this machine, 2026-12-17; the VM exposes",
+                "`bench_forward_throughput`, GCC 12 with -march=native on this machine, 2026-12-17; the VM exposes",
                 "no hardware counters, so no cache-miss or IPC figures):", "",
                 f"- Krauss costs {per[('krauss', 1000)]:.2f} ns of CPU per vehicle-step at N = 1000 and "
                 f"{per[('krauss', 100000)]:.2f} ns at N = 100000 (the explicit-Euler IDM, on the same arrays, "

@@ -49,7 +49,7 @@ else
 fi
 
 # traad against SUMO from the command line on the same rings, IDM and Krauss (sumo, netconvert).
-if command -v sumo >/dev/null && command -v netconvert >/dev/null && [ -x "$build/bench/sumo_throughput" ]; then
+if command -v sumo >/dev/null && command -v netconvert >/dev/null && [ -x "$build/bench/forward_throughput" ]; then
   echo "== sumo_throughput.py"
   quick_flag=""
   [ "${BENCH_QUICK:-0}" = 1 ] && quick_flag="--quick"

@@ -9,8 +9,8 @@ dt = 0.1 s, from the same initial state (evenly spaced, nudged, from rest), with
 FLOW's IDM (lane speed 30 m/s) and SUMO's Krauss with sigma = 0 and its passenger-car values
 (traad's KraussParameters defaults; lane speed = vmax = 13.89 m/s, as in tests/sumo/sumo_ring.py):
 
-- traad: <build>/bench/sumo_throughput (Google Benchmark), vehicle-steps per second of
-  `euler` (Idm + ExplicitEuler), `sumo` (SumoIdm + SumoEuler, SUMO's arithmetic) and `krauss`
+- traad: <build>/bench/forward_throughput (Google Benchmark), vehicle-steps per second of
+  `idm_euler` (Idm + ExplicitEuler), `sumo_idm` (SumoIdm + SumoEuler, SUMO's arithmetic) and `krauss`
   (Krauss sigma = 0 + MapStep, SUMO's Krauss);
 - SUMO: the wall time (and the CPU time) of `sumo -c ring.sumocfg` from the command line with no output files,
   the ring split into edges of about 25 vehicles each (at least 3), every vehicle routed a few
@@ -22,7 +22,7 @@ FLOW's IDM (lane speed 30 m/s) and SUMO's Krauss with sigma = 0 and its passenge
   teleported and no collision (SUMO's --duration-log.statistics), or the script stops.
 
 The ratio traad/SUMO divides the two rates, by wall time (traad: Google Benchmark's real time)
-and by CPU time; the IDM rows pair SUMO's IDM with traad's `euler` and `sumo`, the Krauss rows
+and by CPU time; the IDM rows pair SUMO's IDM with traad's `idm_euler` and `sumo_idm`, the Krauss rows
 SUMO's Krauss with traad's `krauss`. Everything goes to one JSON file, which bench/report.py turns into a section of
 docs/benchmarks.md.
 """
@@ -44,7 +44,7 @@ import time
 HERE = pathlib.Path(__file__).resolve().parent
 SIZES = [22, 1000, 100000]
 DT = 0.1
-# Per model: SUMO's vType (the same values as traad's parameters in bench/sumo_throughput.cpp) and
+# Per model: SUMO's vType (the same values as traad's parameters in bench/forward_throughput.cpp) and
 # the lane speed. IDM: FLOW's highway values (IdmParameters::flow_highway(), SumoIdm's defaults).
 # Krauss: SUMO 1.15's passenger car (KraussParameters<>::deterministic(), include/traad/models/
 # krauss.hpp), the lane speed equal to its vmax as in tests/sumo/sumo_ring.py.
@@ -61,10 +61,13 @@ MODELS = {
 # vehicles.
 SUMO_STEPS = {22: 20000, 1000: 1500, 100000: 20}
 QUICK_STEPS = {22: 2000, 1000: 50, 100000: 5}
+# The pairs of bench/forward_throughput.cpp that run against SUMO: FLOW's IDM with the paper's
+# explicit Euler and with SUMO's arithmetic (both against SUMO's IDM), Krauss with sigma = 0.
+TRAAD_PAIRS = ["idm_euler", "sumo_idm", "krauss"]
 
 
 def initial_state(n, length):
-    """bench/sumo_throughput.cpp's state: evenly spaced, nudged, rounded to 1e-2 m, at rest."""
+    """bench/forward_throughput.cpp's state: evenly spaced, nudged, rounded to 1e-2 m, at rest."""
     xs = [round(((n - 1 - i) * length / n + 0.8 * math.sin(1.3 * i)) % length * 100.0) / 100.0 for i in range(n)]
     front = max(range(n), key=lambda i: xs[i])
     return [xs[(front + i) % n] for i in range(n)]
@@ -170,12 +173,13 @@ def sumo_rate(pairs, s):
 
 def traad_rates(build, min_time, tmp):
     """traad's vehicle-steps per second (wall, CPU) per (benchmark, N), one run of every benchmark."""
-    exe = pathlib.Path(build) / "bench" / "sumo_throughput"
+    exe = pathlib.Path(build) / "bench" / "forward_throughput"
     if not exe.exists():
         raise RuntimeError(f"{exe} not found: build the benchmarks first (make bench)")
     out = pathlib.Path(tmp) / "traad.json"
     subprocess.run([str(exe), f"--benchmark_min_time={min_time}", f"--benchmark_out={out}",
-                    "--benchmark_out_format=json"], check=True, stdout=subprocess.DEVNULL)
+                    f"--benchmark_filter=^({'|'.join(TRAAD_PAIRS)})/", "--benchmark_out_format=json"],
+                   check=True, stdout=subprocess.DEVNULL)
     data = json.loads(out.read_text())
     rates = {}
     for b in data["benchmarks"]:
@@ -222,7 +226,7 @@ def main() -> int:
             edges = edges_of[n]
             idm, krauss = sumo_rate(pairs[(n, "idm")], s), sumo_rate(pairs[(n, "krauss")], s)
             sumo_wall, sumo_cpu = idm["updates_per_s"], idm["updates_per_cpu_s"]
-            euler, compat, ours = rates[("euler", n)], rates[("sumo", n)], rates[("krauss", n)]
+            euler, compat, ours = rates[("idm_euler", n)], rates[("sumo_idm", n)], rates[("krauss", n)]
             case = {
                 "vehicles": n, "edges": edges, "vehicles_per_edge": n / edges,
                 "sumo_steps": idm["steps"], "sumo_wall_s": idm["wall_s"], "sumo_cpu_s": idm["cpu_s"],
