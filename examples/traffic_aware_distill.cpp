@@ -298,7 +298,7 @@ std::vector<Row> teacher_rows(const std::string& name, const std::string& tag, c
     traad::DistillDataset data(student_observation.size());
     traad::PolicyController label(*teacher);
     auto s = dagger_settings(o, o.iterations, 11);
-    s.mask = {!std::isnan(o.gate), std::isnan(o.gate) ? 0.0 : o.gate};
+    s.mask = traad::GatingMask::from(env.settings().gating);  // the gate `configure` set
     const auto report = traad::dagger(env, label, student, sensor, data, s);
     for (const auto& it : report)
         std::printf("%s (%s): DAgger iteration %zu: beta %.3f, student drove %.0f %% of %zu steps, on-policy |f - y| "

@@ -101,8 +101,7 @@ inline CloningStats clone_behaviour(MlpStudent& student, const DistillDataset& d
     MlpWorkspace ws;
     CloningStats stats;
     for (std::size_t epoch = 0; epoch < settings.epochs; ++epoch) {
-        for (std::size_t k = n; k > 1; --k)  // Fisher–Yates
-            std::swap(order[k - 1], order[static_cast<std::size_t>(rng.uniform() * static_cast<double>(k))]);
+        shuffle_indices(order, rng);
         double epoch_loss = 0.0;
         for (std::size_t start = 0; start < n; start += batch) {
             const auto b = static_cast<Eigen::Index>(std::min(batch, n - start));

@@ -107,13 +107,13 @@ std::vector<DaggerIteration> dagger(Env& env, Teacher&& teacher, Student& studen
     if (data.input_size() != sensor.size())
         detail::throw_invalid(ctx, "data.input_size()", static_cast<double>(data.input_size()),
                               "the sensor's size " + std::to_string(sensor.size()));
-    if constexpr (!requires(const Env& e) { { e.expert_action() } -> std::convertible_to<double>; }) {
+    constexpr bool has_expert = requires(const Env& e) { { e.expert_action() } -> std::convertible_to<double>; };
+    if constexpr (!has_expert) {
         if (settings.mask.enabled)
             detail::throw_invalid(ctx, "mask.enabled", 1.0, "false (this environment has no expert_action())");
     }
-    const auto expert_of = [&](const StepResult& r) {
-        (void)r;
-        if constexpr (requires(const Env& e) { { e.expert_action() } -> std::convertible_to<double>; })
+    const auto expert_of = [&]([[maybe_unused]] const StepResult& r) {
+        if constexpr (has_expert)
             return static_cast<double>(env.expert_action());
         else
             return r.info.expert_action;

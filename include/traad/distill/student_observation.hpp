@@ -65,15 +65,13 @@ struct VehicleReading {
     double closing = 0.0;  ///< w = v − v_lead, m/s
 };
 
-/// The reading of vehicle c in state s at time t on `road`; `leaders` is scratch (reused).
-/// Throws InvalidArgument for c outside the state or a NaN state entry of c or its leader.
-template <class Road>
-VehicleReading read_vehicle(const Road& road, const TrafficState<double>& s, double t, std::size_t c,
-                            double length, double gap_max, Leaders<double>& leaders) {
-    if (c >= s.size())
+/// The reading of vehicle c in state s from the leaders of s. Throws InvalidArgument for c
+/// outside the state or a NaN state entry of c or its leader.
+inline VehicleReading read_vehicle(const TrafficState<double>& s, const Leaders<double>& leaders, std::size_t c,
+                                   double length, double gap_max) {
+    if (c >= s.size() || c >= leaders.size())
         detail::throw_invalid("read_vehicle", "c", static_cast<double>(c),
                               "a vehicle index below " + std::to_string(s.size()));
-    road.leaders(s, t, leaders);
     VehicleReading r;
     r.speed = s.v[c];
     r.gap = std::clamp(leaders.spacing[c] - length, 0.0, gap_max);  // +inf (free road) -> g_max
@@ -82,6 +80,18 @@ VehicleReading read_vehicle(const Road& road, const TrafficState<double>& s, dou
         detail::throw_invalid("read_vehicle", "state.v[c] or the leader's speed", r.speed + r.closing,
                               "finite speeds");
     return r;
+}
+
+/// The reading of vehicle c in state s at time t on `road`; `leaders` is scratch (reused).
+/// Throws InvalidArgument for c outside the state (before the leader pass) or a NaN state entry.
+template <class Road>
+VehicleReading read_vehicle(const Road& road, const TrafficState<double>& s, double t, std::size_t c,
+                            double length, double gap_max, Leaders<double>& leaders) {
+    if (c >= s.size())
+        detail::throw_invalid("read_vehicle", "c", static_cast<double>(c),
+                              "a vehicle index below " + std::to_string(s.size()));
+    road.leaders(s, t, leaders);
+    return read_vehicle(s, leaders, c, length, gap_max);
 }
 
 /// The student's observation with its history (file comment).
@@ -120,11 +130,16 @@ public:
     }
 
 private:
+    // An environment that keeps its current state's leaders (`TrafficEnv::leaders()`) is read
+    // from them, not from a second leader pass.
     template <class Env>
     VehicleReading read(const Env& env) {
         const auto& s = env.settings();
-        return read_vehicle(env.road(), env.state(), env.time(), s.controlled, s.idm.length, settings_.gap_max,
-                            leaders_);
+        if constexpr (requires { env.leaders(); })
+            return read_vehicle(env.state(), env.leaders(), s.controlled, s.idm.length, settings_.gap_max);
+        else
+            return read_vehicle(env.road(), env.state(), env.time(), s.controlled, s.idm.length, settings_.gap_max,
+                                leaders_);
     }
 
     void write(std::size_t lag, const VehicleReading& r) {

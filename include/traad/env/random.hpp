@@ -15,10 +15,14 @@
 /// output of SplitMix64 (Steele, Lea & Flood 2014) started at `base`, so neighbouring k give
 /// unrelated streams.
 
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <numbers>
 #include <random>
+#include <utility>
+#include <vector>
 
 namespace traad {
 
@@ -64,5 +68,14 @@ private:
     bool has_spare_ = false;
     double spare_ = 0.0;
 };
+
+/// Shuffles `v` in place by Fisher–Yates with `rng` (reproducible, independent of <random>):
+/// minibatch orders of PPO, TRPO and behaviour cloning.
+inline void shuffle_indices(std::vector<std::size_t>& v, EnvRandom& rng) {
+    for (std::size_t i = v.size(); i > 1; --i) {
+        const auto j = static_cast<std::size_t>(rng.uniform() * static_cast<double>(i));
+        std::swap(v[i - 1], v[std::min(j, i - 1)]);  // uniform() < 1, so j < i; the min is a guard
+    }
+}
 
 }  // namespace traad

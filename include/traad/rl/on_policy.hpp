@@ -381,14 +381,6 @@ private:
     mutable Eigen::MatrixXd value_residual_;
 };
 
-/// Shuffles `v` in place by Fisher–Yates with `rng` (reproducible, independent of <random>).
-inline void shuffle_indices(std::vector<std::size_t>& v, EnvRandom& rng) {
-    for (std::size_t i = v.size(); i > 1; --i) {
-        const auto j = static_cast<std::size_t>(rng.uniform() * static_cast<double>(i));
-        std::swap(v[i - 1], v[std::min(j, i - 1)]);
-    }
-}
-
 /// Runs `learner.iterate()` until the next iteration would exceed `total_steps` environment
 /// steps, calling `on_iteration(stats)` after each; returns the curve. `Learner` is `Ppo<Env>`
 /// or `Trpo<Env>` (anything with `iterate()`, `settings().common` and `core().env_steps()`).
