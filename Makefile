@@ -10,6 +10,8 @@
 #                        DiffPPO/DiffTRPO, 10 seeds, JOBS at a time) -> out/rl/, its figure and tables
 #   make reproduce-distill  deps, Release build, phase 2 of docs/distillation.md from the sweep's
 #                        teachers in RL_DIR (out/rl): table, ablation, speed figures (a few minutes)
+#   make evaluate        deps, Release build of traad-evaluate, each examples/policies/<name>.policy.txt
+#                        with its <name>.args flags on held-out seeds -> out/evaluation/<name>.json
 #   make bench           deps (+ python3-torch), Release -march=native build of bench/, then
 #                        bench/run.sh <build dir>: JSON in bench/results/, docs/benchmarks.md and
 #                        docs/img/ regenerated (BENCH_QUICK=1 make bench for a short run)
@@ -38,10 +40,10 @@ DEMO_RL_ARGS   ?= --env ring --reward desired --target 5 --algo ppo --delta 0.1 
 RL_DIR         ?= out/rl
 
 .DEFAULT_GOAL := help
-.PHONY: help deps configure build demo test reproduce-rl reproduce-distill configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
+.PHONY: help deps configure build demo test reproduce-rl reproduce-distill evaluate configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
 
 help:
-	@sed -n '3,17p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,19p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -71,6 +73,21 @@ reproduce-rl: configure
 reproduce-distill: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target traffic_aware_distill
 	/usr/bin/python3 examples/traffic_aware_distill.py --bin $(abspath $(BUILD))/examples/traffic_aware_distill --rl-dir $(RL_DIR)
+
+# One JSON per committed policy (examples/policies/README.md); the default seed of traad-evaluate
+# is far from every training run's.
+evaluate: configure
+	$(CMAKE) --build $(BUILD) -j $(JOBS) --target traad-evaluate
+	@found=0; for policy in examples/policies/*.policy.txt; do \
+	  [ -e "$$policy" ] || continue; found=1; \
+	  name=$$(basename "$$policy" .policy.txt); args=examples/policies/$$name.args; \
+	  [ -f "$$args" ] || { echo "make evaluate: $$args is missing (one line of traad-evaluate flags)" >&2; exit 1; }; \
+	  echo "traad-evaluate $$name: $$(cat "$$args")"; \
+	  $(abspath $(BUILD))/tools/traad-evaluate --policy "$$policy" $$(cat "$$args") \
+	    --name "$$name" --json out/evaluation/$$name.json > /dev/null || exit 1; \
+	  echo "  -> out/evaluation/$$name.json"; \
+	done; \
+	if [ $$found = 0 ]; then echo "make evaluate: no policy in examples/policies/ (nothing to evaluate)"; fi
 
 test-sumo: build
 	./scripts/install-deps.sh --sumo

@@ -3,10 +3,11 @@
 // horizon. Two runs from the same seed (so the same ring and the same warm-up):
 //
 //   IDM only     the controlled vehicle drives as its IDM expert (gating with threshold +inf)
-//   controlled   it follows a FollowerStopper (Stern et al. 2018): a commanded speed that ramps
-//                from 0 to min(v_L, U) to U as the gap opens past three braking-distance
-//                thresholds, turned into an acceleration (v_cmd − v)/dt, clipped to [−1, 1] m/s²;
-//                U = 3 m/s, a little above the mean speed of the stop-and-go traffic
+//   controlled   it follows a FollowerStopper (Stern et al. 2018, traad/env/follower_stopper.hpp):
+//                a commanded speed that ramps from 0 to min(v_L, U) to U as the gap opens past
+//                three braking-distance thresholds, turned into an acceleration (v_cmd − v)/dt,
+//                clipped to [−1, 1] m/s²; U = 3 m/s, a little above the mean speed of the
+//                stop-and-go traffic
 //
 // For each run: the mean speed and the speed standard deviation over all vehicles and steps of
 // the horizon (m/s), the fleet's fuel economy over the horizon (total distance / total fuel of the
@@ -15,8 +16,7 @@
 // It then prints the IDM-only baselines of LaneEnv and FigureEightEnv on FLOW's figure-eight.
 // `--smoke` runs 300 steps of horizon instead of FLOW's 3000 (1500 on the figure-eight).
 
-#include <algorithm>
-#include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -25,26 +25,13 @@
 
 #include <traad/env/episode_metrics.hpp>
 #include <traad/env/figure_eight_env.hpp>
+#include <traad/env/follower_stopper.hpp>
 #include <traad/env/lane_env.hpp>
 #include <traad/env/ring_env.hpp>
 #include <traad/io/dataset.hpp>
 #include <traad/road/figure_eight.hpp>
 
 namespace {
-
-// FollowerStopper (Stern et al. 2018): gap (m), own and leader speed (m/s), desired speed U (m/s)
-// -> commanded speed (m/s).
-double follower_stopper(double gap, double v, double v_lead, double desired) {
-    const double dv = std::min(v_lead - v, 0.0);
-    const double dx1 = 4.5 + dv * dv / (2.0 * 1.5);
-    const double dx2 = 5.25 + dv * dv / (2.0 * 1.0);
-    const double dx3 = 6.0 + dv * dv / (2.0 * 0.5);
-    const double w = std::min(std::max(v_lead, 0.0), desired);
-    if (gap <= dx1) return 0.0;
-    if (gap <= dx2) return w * (gap - dx1) / (dx2 - dx1);
-    if (gap <= dx3) return w + (desired - w) * (gap - dx2) / (dx3 - dx2);
-    return desired;
-}
 
 void print(const char* name, const traad::EpisodeMetrics& s) {
     std::printf("%-12s %10.3f %10.3f %10.2f %12.4f %12.4f%s\n", name, s.mean_speed, s.speed_std, s.mpg,
@@ -71,17 +58,10 @@ int main(int argc, char** argv) {
     std::ofstream csv("out/ring_env_dataset.csv");
     traad::RingEnv<> controlled{scenario};
     traad::DatasetWriter writer{csv, scenario.env.vehicles, controlled.observation_size()};
-    const double dt = scenario.env.dt;
-    const auto b = traad::run_episode(
-        controlled, seed,
-        [&](const traad::StepResult& r) {
-            // FLOW's observation: v/15, (v_L − v)/15, spacing/270.
-            const double v = r.observation[0] * 15.0;
-            const double v_lead = v + r.observation[1] * 15.0;
-            const double gap = r.observation[2] * scenario.length_max - scenario.env.idm.length;
-            return (follower_stopper(gap, v, v_lead, desired_speed) - v) / dt;  // clipped by the env
-        },
-        [&](const traad::StepResult& r) { writer.write(0, controlled.steps(), r); });
+    // Reads the controlled vehicle's gap and speeds from `controlled`; the env clips its command.
+    const traad::FollowerStopper stopper{controlled, desired_speed};
+    const auto b = traad::run_episode(controlled, seed, stopper,
+                                      [&](const traad::StepResult& r) { writer.write(0, controlled.steps(), r); });
 
     std::printf("ring of %.0f m (seed %llu), 21 IDM humans (noise 0.2 m/s^2) + 1 controlled vehicle,\n", length,
                 static_cast<unsigned long long>(seed));

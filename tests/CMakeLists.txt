@@ -141,3 +141,8 @@ if(TARGET traad-sim)
   add_subdirectory(traad_sim)
   add_subdirectory(sumo)
 endif()
+
+# traad-evaluate (tests/traad_evaluate/, label traad_evaluate): its JSON and its bad-input errors.
+if(TARGET traad-evaluate)
+  add_subdirectory(traad_evaluate)
+endif()

@@ -1,8 +1,13 @@
-# traad-sim: the command-line simulator (tools/traad_sim.cpp, docs/traad-sim.md).
-#   <build>/tools/traad-sim; installed to <prefix>/bin with the package (TRAAD_INSTALL).
+# The command-line tools, installed to <prefix>/bin with the package (TRAAD_INSTALL):
+#   traad-sim       the command-line simulator (tools/traad_sim.cpp, docs/traad-sim.md)
+#   traad-evaluate  a controller (a policy file or the FollowerStopper) on held-out episodes
+#                   against the IDM-only baseline, as JSON (tools/traad_evaluate.cpp, README.md)
 add_executable(traad-sim traad_sim.cpp)
 target_link_libraries(traad-sim PRIVATE traad::traad traad_project_warnings traad_project_sanitize)
 
+add_executable(traad-evaluate traad_evaluate.cpp)
+target_link_libraries(traad-evaluate PRIVATE traad::traad traad_project_warnings traad_project_sanitize)
+
 if(TRAAD_INSTALL)
-  install(TARGETS traad-sim RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
+  install(TARGETS traad-sim traad-evaluate RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 endif()
