@@ -1,12 +1,14 @@
 // RingEnv: FLOW's defaults, the reset (ring length, bunching, warm-up), determinism per seed,
 // the one-step gradients against duals, central differences and hand-derived values, the clip,
-// the gating, collisions, the horizon, bad input, and agreement with a plain Simulation.
+// the gating (FLOW's reward then still penalises the action), collisions, the horizon, bad
+// input, agreement with a plain Simulation, and desired_velocity at each ring's equilibrium.
 
 #include <doctest/doctest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <set>
 #include <stdexcept>
@@ -219,7 +221,8 @@ TEST_CASE("Gating: the expert's braking command wins and the action's gradient i
             if (r->info.gated) {
                 ++gated;
                 CHECK(r->info.applied_action == expert);
-                CHECK(r->d_reward_d_action == 0.0);
+                // FLOW's reward still penalises the action: ∂r/∂a = −4 sign(a), nothing through v'.
+                CHECK(r->d_reward_d_action == (act > 0.0 ? -4.0 : 4.0));
                 CHECK(r->d_state_d_action.v[0] == 0.0);
             } else {
                 ++free;
@@ -333,4 +336,79 @@ TEST_CASE("Noise: seeded per environment, scaled by sqrt(dt), and absent at sigm
     const double rms = std::sqrt(sum_sq / 20.0);
     CHECK(rms > 0.02);   // √0.1 · 0.2 = 0.063 m/s²
     CHECK(rms < 0.15);
+}
+
+TEST_CASE("FLOW's ring reward penalises the policy's action, not the gate's command") {
+    // Closing in on the leader: the expert brakes, the gate applies its command u_t = a_e, and
+    // the reward is 4 mean(v')/20 − 4 |a| with the policy's a, not |u_t|.
+    auto sc = short_ring();
+    sc.env.gating = {true, 0.0};
+    traad::RingEnv<> env{sc};
+    const traad::StepResult* r = &env.reset(4);
+    std::size_t checked = 0;
+    for (std::size_t k = 0; k < 400 && env.running() && checked < 5; ++k) {
+        const double act = policy(*r, k, 9.0);
+        if (env.expert_action() < 0.0 && std::abs(act) > 0.05 && std::abs(env.expert_action() - act) > 0.1) {
+            const auto g = traad::test::check_step_gradients(env, act);  // dual transition and central differences
+            CHECK(g.reward_fd);
+            r = &env.step(act);
+            REQUIRE(r->info.gated);
+            REQUIRE(r->info.applied_action == r->info.expert_action);
+            double mean = 0.0;
+            for (double v : r->info.state.v) mean += v / 22.0;
+            CHECK(r->reward == doctest::Approx(4.0 * mean / 20.0 - 4.0 * std::abs(act)).epsilon(1e-14));
+            CHECK(r->reward != doctest::Approx(4.0 * mean / 20.0 - 4.0 * std::abs(r->info.applied_action)));
+            CHECK(r->d_reward_d_action == (act > 0.0 ? -4.0 : 4.0));
+            ++checked;
+        } else {
+            r = &env.step(act);
+        }
+    }
+    CHECK(checked == 5);
+}
+
+namespace {
+
+// The ring with its vehicles evenly spaced at the uniform flow's speed (no bunching): the reset
+// state is the equilibrium the reward's target is computed for.
+struct UniformRing : traad::RingScenario {
+    traad::TrafficState<double> initial_state(const traad::RingRoad& road, traad::EnvRandom&) const {
+        const traad::Idm<> idm{env.idm};
+        const double n = static_cast<double>(env.vehicles);
+        return road.evenly_spaced(env.vehicles, idm.equilibrium_speed(road.length() / n - env.idm.length));
+    }
+};
+
+}  // namespace
+
+TEST_CASE("desired_velocity's target is each episode's ring equilibrium speed, set at reset") {
+    static_assert(traad::Scenario<UniformRing>);
+    UniformRing sc;
+    sc.env.warmup_steps = 0;
+    sc.env.horizon = 20;
+    sc.env.noise = 0.0;
+    sc.env.gating = {true, std::numeric_limits<double>::infinity()};  // the IDM drives: the flow stays uniform
+    traad::TrafficEnv<UniformRing, traad::DesiredVelocity> env{sc, traad::DesiredVelocity::ring_equilibrium()};
+    CHECK(std::isnan(env.reward().target()));
+    const traad::Idm<> idm{sc.env.idm};
+    CHECK(idm.equilibrium_speed(260.0 / 22.0 - 5.0) == doctest::Approx(4.815917477178446).epsilon(1e-12));
+    std::set<double> targets;
+    for (std::uint64_t seed : {1u, 2u, 3u}) {
+        env.reset(seed);
+        const double L = env.road().length();
+        const double expected = idm.equilibrium_speed(L / 22.0 - 5.0);
+        CAPTURE(L);
+        CHECK(env.reward().target() == expected);
+        targets.insert(env.reward().target());
+        for (int k = 0; k < 20; ++k) {
+            const auto& r = env.step(0.0);
+            CHECK(r.reward == doctest::Approx(1.0).epsilon(1e-12));
+            CHECK(r.reward <= 1.0);
+        }
+    }
+    CHECK(targets.size() >= 2);  // different rings, different targets
+    // A fixed target is not touched by the hook.
+    traad::TrafficEnv<UniformRing, traad::DesiredVelocity> fixed{sc, traad::DesiredVelocity{20.0}};
+    fixed.reset(1);
+    CHECK(fixed.reward().target() == 20.0);
 }

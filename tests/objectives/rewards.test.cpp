@@ -1,13 +1,16 @@
 // Objectives: hand-computed values, every hand-derived gradient (speeds, accelerations, command,
-// previous command) against forward-mode duals and central differences, the kink rules, FLOW's
-// counting convention in R_mpg, the paper's weights and ablations, and input validation.
+// previous command, action) against forward-mode duals and central differences, the kink rules,
+// FLOW's counting convention in R_mpg, the paper's weights and ablations, FLOW's ring reward on
+// the action (not the command), desired_velocity's episode hook, and input validation.
 
 #include <doctest/doctest.h>
 
 #include <cmath>
 #include <cstddef>
 #include <random>
+#include <limits>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -26,20 +29,23 @@ static_assert(traad::Objective<traad::JerkPenalty>);
 static_assert(traad::Objective<traad::CombinedReward<>>);
 static_assert(traad::Objective<traad::DesiredVelocity>);
 static_assert(traad::Objective<traad::WaveAttenuationReward>);
+static_assert(traad::EpisodeAware<traad::DesiredVelocity>);
+static_assert(!traad::EpisodeAware<traad::WaveAttenuationReward>);
+static_assert(!traad::EpisodeAware<traad::CombinedReward<>>);
 
-// Inputs in one flat vector: v_0..v_{N-1}, ā_0..ā_{N-1}, u_t, u_{t-1}.
+// Inputs in one flat vector: v_0..v_{N-1}, ā_0..ā_{N-1}, u_t, u_{t-1}, a_t.
 struct Inputs {
     std::vector<double> v, a;
-    double u = 0.0, u_prev = 0.0;
+    double u = 0.0, u_prev = 0.0, act = 0.0;
 
-    std::size_t size() const { return 2 * v.size() + 2; }
+    std::size_t size() const { return 2 * v.size() + 3; }
     double& operator[](std::size_t k) {
         const std::size_t n = v.size();
         if (k < n) return v[k];
         if (k < 2 * n) return a[k - n];
-        return k == 2 * n ? u : u_prev;
+        return k == 2 * n ? u : (k == 2 * n + 1 ? u_prev : act);
     }
-    traad::RewardInput<double> view() const { return {v, a, u, u_prev}; }
+    traad::RewardInput<double> view() const { return {v, a, u, u_prev, act}; }
 };
 
 // The gradient entry k of g in the flat layout of Inputs.
@@ -47,7 +53,7 @@ double entry(const traad::RewardGradient& g, std::size_t k) {
     const std::size_t n = g.d_speed.size();
     if (k < n) return g.d_speed[k];
     if (k < 2 * n) return g.d_acceleration[k - n];
-    return k == 2 * n ? g.d_command : g.d_previous_command;
+    return k == 2 * n ? g.d_command : (k == 2 * n + 1 ? g.d_previous_command : g.d_action);
 }
 
 // ∂R/∂input_k by a dual with input k seeded.
@@ -59,12 +65,13 @@ double dual_derivative(const R& r, const Inputs& in, std::size_t k) {
         v[i] = D1(in.v[i]);
         a[i] = D1(in.a[i]);
     }
-    D1 u(in.u), up(in.u_prev);
+    D1 u(in.u), up(in.u_prev), act(in.act);
     if (k < n) v[k].d[0] = 1.0;
     else if (k < 2 * n) a[k - n].d[0] = 1.0;
     else if (k == 2 * n) u.d[0] = 1.0;
-    else up.d[0] = 1.0;
-    const traad::RewardInput<D1> din{std::span<const D1>(v), std::span<const D1>(a), u, up};
+    else if (k == 2 * n + 1) up.d[0] = 1.0;
+    else act.d[0] = 1.0;
+    const traad::RewardInput<D1> din{std::span<const D1>(v), std::span<const D1>(a), u, up, act};
     const D1 out = r.value(din);
     REQUIRE(out.v == doctest::Approx(r.value(in.view())).epsilon(1e-15));
     return out.d[0];
@@ -120,6 +127,7 @@ Inputs random_inputs(std::size_t n, unsigned seed) {
     }
     in.u = command(rng);
     in.u_prev = command(rng);
+    in.act = command(rng);
     return in;
 }
 
@@ -148,6 +156,9 @@ TEST_CASE("Every objective's gradient: analytic = dual = central differences") {
             check_gradient(traad::DesiredVelocity{}, in);
             check_gradient(traad::DesiredVelocity{8.0}, in);
             check_gradient(traad::WaveAttenuationReward{}, in);
+            auto equilibrium = traad::DesiredVelocity::ring_equilibrium();
+            equilibrium.begin_episode({6.5});
+            check_gradient(equilibrium, in);
         }
     }
     CHECK(cut > 0);  // some vehicles are excluded from R_mpg
@@ -218,9 +229,21 @@ TEST_CASE("Combined reward: the paper's weights, the ablations and the jerk form
 }
 
 TEST_CASE("FLOW's rewards: hand-computed values") {
-    // Ring: 4 · mean(v) / 20 − 4 |u| with mean 5 m/s and u = −0.5: 1 − 2 = −1.
+    // Ring: 4 · mean(v) / 20 − 4 |a_t| with mean 5 m/s and a_t = −0.5: 1 − 2 = −1, whatever the
+    // applied command u_t (FLOW penalises the RL action).
     const std::vector<double> v{4.0, 6.0}, a{0.0, 0.0};
-    CHECK(traad::WaveAttenuationReward{}.value(traad::RewardInput<double>{v, a, -0.5, 0.0}) == doctest::Approx(-1.0));
+    const traad::WaveAttenuationReward ring{};
+    CHECK(ring.value(traad::RewardInput<double>{v, a, 0.0, 0.0, -0.5}) == doctest::Approx(-1.0));
+    CHECK(ring.value(traad::RewardInput<double>{v, a, 2.0, 0.0, -0.5}) == doctest::Approx(-1.0));
+    CHECK(ring.value(traad::RewardInput<double>{v, a, -0.5, 0.0}) == doctest::Approx(1.0));  // a_t = 0
+    traad::RewardGradient g;
+    traad::value_and_gradient(ring, traad::RewardInput<double>{v, a, -3.0, 0.7, 0.25}, g);
+    CHECK(g.d_action == -4.0);
+    CHECK(g.d_command == 0.0);
+    // The jerk penalty stays on the command: the action does not enter it.
+    traad::value_and_gradient(traad::JerkPenalty{true}, traad::RewardInput<double>{v, a, -3.0, 0.7, 0.25}, g);
+    CHECK(g.d_command == doctest::Approx(2.0 * (-3.7)));
+    CHECK(g.d_action == 0.0);
     // desired_velocity with v* = 20: ‖v* 1‖ = 20√2, ‖v − v*‖ = √(16² + 14²) = √452.
     const double expected = (20.0 * std::sqrt(2.0) - std::sqrt(452.0)) / (20.0 * std::sqrt(2.0));
     CHECK(traad::DesiredVelocity{}.value(traad::RewardInput<double>{v, a, 0.0, 0.0}) ==
@@ -246,10 +269,32 @@ TEST_CASE("Kinks: zero derivative at |0|, at v = v* and where desired_velocity i
     // |u| and |u − u_prev| at 0.
     CHECK(traad::value_and_gradient(traad::WaveAttenuationReward{}, traad::RewardInput<double>{zero, zero, 0.0, 0.0},
                                     g) == 0.0);
-    CHECK(g.d_command == 0.0);
+    CHECK(g.d_action == 0.0);
     traad::value_and_gradient(traad::JerkPenalty{false}, traad::RewardInput<double>{zero, zero, 0.7, 0.7}, g);
     CHECK(g.d_command == 0.0);
     CHECK(g.d_previous_command == 0.0);
+}
+
+TEST_CASE("desired_velocity at the ring's equilibrium: the episode hook sets the target") {
+    auto des = traad::DesiredVelocity::ring_equilibrium();
+    CHECK(des.follows_equilibrium());
+    CHECK(std::isnan(des.target()));
+    const std::vector<double> v{5.0, 5.0}, a{0.0, 0.0};
+    // No target before the first episode.
+    CHECK_THROWS_WITH_AS(des.value(traad::RewardInput<double>{v, a}), doctest::Contains("no target yet"),
+                         std::logic_error);
+    des.begin_episode({5.0});
+    CHECK(des.target() == 5.0);
+    CHECK(des.value(traad::RewardInput<double>{v, a}) == 1.0);
+    // A bad speed is rejected naming it, and the target stays.
+    for (double bad : {0.0, -1.0, std::numeric_limits<double>::quiet_NaN()})
+        CHECK_THROWS_WITH_AS(des.begin_episode({bad}), doctest::Contains("equilibrium_speed"), traad::InvalidArgument);
+    CHECK(des.target() == 5.0);
+    // A fixed target ignores the hook.
+    traad::DesiredVelocity fixed{20.0};
+    CHECK_FALSE(fixed.follows_equilibrium());
+    fixed.begin_episode({5.0});
+    CHECK(fixed.target() == 20.0);
 }
 
 TEST_CASE("Bad input and bad weights are rejected with the field named") {

@@ -61,6 +61,19 @@ struct Gating {
     double threshold = 0.0;  ///< m/s²: the expert brakes when a_expert < threshold (+inf: it always drives)
 };
 
+/// FLOW's safety layer: SUMO's speed mode "obey safe speed" (FLOW's default speed mode,
+/// right_of_way, includes it). The controlled vehicle's command is capped so that its next speed
+/// does not exceed SUMO's Krauss safe speed behind its leader (models/krauss.hpp,
+/// `Krauss::safe_speed`): the speed from which braking at `decel` after the reaction time `tau`
+/// stops `min_gap` behind a leader that itself brakes at `decel`. Defaults are FLOW's
+/// `SumoCarFollowingParams` (flow/core/params.py): decel = 4.5 m/s², tau = 1 s, min_gap = 2.5 m.
+struct SafeSpeed {
+    bool enabled = false;   ///< cap the command at the safe speed
+    double decel = 4.5;     ///< b, m/s²: the braking rate the rule assumes (for both vehicles)
+    double tau = 1.0;       ///< τ, s: the reaction time
+    double min_gap = 2.5;   ///< s0, m: the gap the safe speed keeps to a standing leader
+};
+
 /// Settings every `TrafficEnv` shares; each scenario sets its own defaults.
 struct EnvSettings {
     std::size_t vehicles = 22;    ///< N: the humans plus the one controlled vehicle
@@ -72,6 +85,7 @@ struct EnvSettings {
     double noise = 0.2;           ///< σ of the humans' acceleration noise, m/s²: a += √dt · σ · ξ, ξ ~ N(0, 1)
     IdmParameters<double> idm = flow_controller_idm();  ///< the humans' model and the safety expert
     Gating gating{};
+    SafeSpeed safe_speed{};  ///< FLOW's safe-speed cap, applied after the clip and the gate
 
     /// FLOW's IDMController: the highway set with s* floored at s0 (the speed term max(0, ·)).
     static IdmParameters<double> flow_controller_idm() {
@@ -83,7 +97,9 @@ struct EnvSettings {
 
 /// Throws InvalidArgument (naming the field, its value and what was expected) unless the
 /// settings are usable: N >= 1, controlled < N, dt finite > 0, horizon >= 1, finite bounds with
-/// low <= high, noise finite >= 0, a threshold that is not NaN, and valid IDM parameters.
+/// low <= high, noise finite >= 0, a threshold that is not NaN, valid IDM parameters, and a
+/// safe-speed layer with decel and tau finite > 0 and min_gap finite >= 0 (checked whether
+/// enabled or not).
 inline void validate(const EnvSettings& s, std::string_view context) {
     if (s.vehicles == 0) detail::throw_invalid(context, "vehicles", 0.0, "at least 1");
     if (s.controlled >= s.vehicles)
@@ -99,6 +115,9 @@ inline void validate(const EnvSettings& s, std::string_view context) {
     detail::require_non_negative(context, "noise", s.noise);
     if (std::isnan(s.gating.threshold))
         detail::throw_invalid(context, "gating.threshold", s.gating.threshold, "a number (+inf: the expert drives)");
+    detail::require_positive(context, "safe_speed.decel", s.safe_speed.decel);
+    detail::require_positive(context, "safe_speed.tau", s.safe_speed.tau);
+    detail::require_non_negative(context, "safe_speed.min_gap", s.safe_speed.min_gap);
     [[maybe_unused]] const Idm<double> check{s.idm};  // throws naming the IDM field
 }
 
@@ -110,9 +129,10 @@ struct StepInfo {
     TrafficState<double> state;         ///< the lane's traffic state after the step: x_i (m), v_i (m/s)
     double time = 0.0;                  ///< simulated time after the step, s (the warm-up included)
     double action = 0.0;                ///< the action as given, m/s²
-    double applied_action = 0.0;        ///< u_t: the action clipped to the bounds, or the expert's command, m/s²
+    double applied_action = 0.0;        ///< u_t: the action clipped to the bounds, or the expert's command, then capped, m/s²
     double expert_action = 0.0;         ///< the safety expert's command before the step, m/s²
-    bool gated = false;                 ///< the expert's command was applied
+    bool gated = false;                 ///< the expert's command was chosen (the paper's gate)
+    bool capped = false;                ///< the safe-speed layer lowered the command (v'_c = the safe speed)
 };
 
 /// The outcome of `reset` or `step`, with the exact one-step gradients w.r.t. the action a.

@@ -10,7 +10,12 @@
 ///     warm-up   750 steps of 0.1 s, the controlled vehicle driven by its expert
 ///     episode   3000 steps; action in [−1, 1] m/s²; human noise σ = 0.2 m/s² (a += √dt σ ξ)
 ///     observe   o = [v_c / 15, (v_L − v_c) / 15, d_c / ℓ_max]   (m/s, m; ℓ_max = 270 m)
-///     reward    FLOW's 4 mean(v)/20 − 4 |u| (`WaveAttenuationReward`), or any objective
+///     reward    FLOW's 4 mean(v)/20 − 4 |ã| (`WaveAttenuationReward`; ã the policy's action clipped
+///               to the bounds, not the command a safety layer applied), or any objective, e.g.
+///               `DesiredVelocity::ring_equilibrium()`: FLOW's desired_velocity with the target
+///               set at every reset to the IDM equilibrium speed at gap ℓ/N − l of that episode's ring
+///     safety    none by default; `env.gating` is the paper's gate, `env.safe_speed` FLOW's: its RL
+///               vehicle obeys SUMO's safe speed (speed mode right_of_way, FLOW's default)
 ///
 /// d_c is the controlled vehicle's front-to-front spacing to its leader (FLOW's headway
 /// (x_L − x_c) mod ℓ). The observation's gradient: ∂o/∂x_c = [0, 0, −1/ℓ_max],

@@ -8,22 +8,32 @@
 ///
 ///     a_i  = IDM(v_i, v_L(i), d_i − l) + √dt σ ξ_i,  ξ_i ~ N(0, 1)      humans i ≠ c (FLOW's noise)
 ///     a_e  = IDM(v_c, v_L(c), d_c − l)                                  the safety expert (no noise)
-///     u    = a_e                 if gating is on and a_e < threshold    (the expert brakes: its command wins)
-///            clip(a, low, high)  otherwise
+///     ã    = clip(a, low, high)                                         the policy's action, as the reward sees it
+///     ũ    = a_e   if gating is on and a_e < threshold                  (the paper's gate: the expert brakes)
+///            ã     otherwise
+///     u    = min(ũ, (v_safe − v_c) / dt)   with the safe-speed layer    (FLOW's "obey safe speed"),
+///            ũ                              without it
+///              v_safe = Krauss::safe_speed(d_c − l, v_L(c), dt) with the layer's b, τ, s0
 ///     x'_i = x_i + v_i dt,   v'_i = max(0, v_i + a_i dt)                the paper's explicit Euler (u for c)
 ///     ā_i  = (v'_i − v_i) / dt                                          the realised acceleration
-///     r    = R(v', ā, u, u_prev)   (0 when a gap of s' is <= 0: a collision, which terminates)
+///     r    = R(v', ā, u, u_prev, ã)   (0 when a gap of s' is <= 0: a collision, which terminates)
 ///     o'   = observe(s')
 ///
-/// Gradients. The action enters only through u, and u only the controlled vehicle's update:
+/// The cap makes v'_c = v_c + u dt <= v_safe: the controlled vehicle's next speed never exceeds
+/// the safe speed behind its leader (v_safe = 0 where there is no room to brake, +∞ on a free
+/// road). It acts on every command of the controlled vehicle, the warm-up's included.
 ///
-///     ∂u/∂a  = 1 inside [low, high] (the bounds included: a tie keeps the action), 0 outside it
-///              and whenever the expert's command is applied
+/// Gradients. The action enters through ã (the reward may see it) and u (the controlled
+/// vehicle's update):
+///
+///     ∂ã/∂a  = 1 inside [low, high] (the bounds included: a tie keeps the action), 0 outside it
+///     ∂u/∂a  = ∂ã/∂a, but 0 whenever the expert's command is applied or the cap is active
+///              (a tie of the cap keeps the action)
 ///     ∂(x'_c, v'_c)/∂a   by a forward-mode dual through the integrator's own `vehicle_step`
 ///              (explicit Euler: (0, dt ∂u/∂a), and (0, 0) where the speed clip is active); every
 ///              other vehicle's entry of ∂s'/∂a is 0 (its update does not see u within the step)
-///     ∂r/∂a  = ∂R/∂v'_c ∂v'_c/∂a + ∂R/∂ā_c ∂v'_c/∂a / dt + ∂R/∂u ∂u/∂a   (the objective's
-///              hand-derived gradient, objectives/rewards.hpp; 0 on a collision)
+///     ∂r/∂a  = ∂R/∂v'_c ∂v'_c/∂a + ∂R/∂ā_c ∂v'_c/∂a / dt + ∂R/∂u ∂u/∂a + ∂R/∂ã ∂ã/∂a
+///              (the objective's hand-derived gradient, objectives/rewards.hpp; 0 on a collision)
 ///     ∂o'/∂a = (∂o/∂s') (∂s'/∂a)   by one forward-mode dual pass of the scenario's `observe`, its
 ///              leaders of s' along ∂s'/∂a by the road contract (`leaders_along`, road/leaders.hpp)
 ///
@@ -39,11 +49,17 @@
 /// Warm-up. `reset` runs `warmup_steps` steps with the expert driving the controlled vehicle
 /// (FLOW lets its simulator drive the RL vehicle then); u_prev of the first step is the last
 /// warm-up command (0 without a warm-up). A collision during the warm-up throws CollisionError.
+///
+/// Episode hook. Before the warm-up, `reset` calls `reward.begin_episode(start)` when the reward
+/// is `EpisodeAware` (objectives/rewards.hpp), with start.equilibrium_speed = the IDM equilibrium
+/// speed at gap ℓ/N − l of the new road (`Idm::equilibrium_speed`; NaN for a road without
+/// `length()`). `DesiredVelocity::ring_equilibrium()` takes its target from it.
 
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <span>
 #include <stdexcept>
@@ -59,6 +75,7 @@
 #include "traad/env/random.hpp"
 #include "traad/integrators/explicit_euler.hpp"
 #include "traad/models/idm.hpp"
+#include "traad/models/krauss.hpp"
 #include "traad/objectives/fuel.hpp"
 #include "traad/objectives/rewards.hpp"
 #include "traad/road/leaders.hpp"
@@ -100,6 +117,18 @@ S clip_action(const S& a, double low, double high) {
     return a;
 }
 
+// The Krauss model whose safe speed is the safe-speed layer's (only b, τ and s0 enter it; b_e = b,
+// σ = 0). The settings were validated, so the constructor does not throw.
+inline Krauss<double> safe_speed_model(const SafeSpeed& layer, double length) {
+    KraussParameters<double> p = KraussParameters<double>::deterministic();
+    p.deceleration = layer.decel;
+    p.emergency_deceleration = layer.decel;
+    p.tau = layer.tau;
+    p.min_gap = layer.min_gap;
+    p.length = length;
+    return Krauss<double>{p};
+}
+
 }  // namespace detail
 
 /// One controlled vehicle among IDM humans on the road of a `Scenario` (file comment).
@@ -118,9 +147,11 @@ public:
         std::vector<S> observation;        ///< o'
         Leaders<S> leaders;                ///< the road's leaders in s'
         S command{};                       ///< u, m/s²
+        S action{};                        ///< ã = clip(a, low, high), m/s²
         S reward{};                        ///< r (0 after a collision)
         double expert = 0.0;               ///< a_e, m/s²
-        bool gated = false;                ///< u = a_e
+        bool gated = false;                ///< ũ = a_e (the gate)
+        bool capped = false;               ///< u = (v_safe − v_c)/dt < ũ (the safe-speed layer)
         bool collision = false;            ///< some gap of s' is <= 0
         std::size_t collision_vehicle = 0;  ///< the first such follower
     };
@@ -133,10 +164,12 @@ public:
           reward_(std::move(reward)),
           fuel_(std::move(fuel)),
           idm_(settings_.idm),
+          safe_model_(detail::safe_speed_model(settings_.safe_speed, settings_.idm.length)),
           euler_(settings_.dt),
           noise_scale_(settings_.noise * std::sqrt(settings_.dt)) {}
 
-    /// Starts an episode from `seed`: the scenario's road and initial state, then the warm-up.
+    /// Starts an episode from `seed`: the scenario's road and initial state, the reward's episode
+    /// hook (file comment), then the warm-up.
     /// Throws CollisionError if the warm-up collides (no episode is running then).
     const StepResult& reset(std::uint64_t seed) {
         running_ = false;
@@ -147,6 +180,7 @@ public:
             detail::throw_invalid("TrafficEnv::reset", "initial_state().size()", static_cast<double>(initial.size()),
                                   "settings().vehicles = " + std::to_string(settings_.vehicles));
         road.validate(initial, length(), 0.0, "TrafficEnv::reset: initial state");
+        if constexpr (EpisodeAware<Reward>) reward_.begin_episode(episode_start(road));
         road_.emplace(std::move(road));
         state_ = std::move(initial);
         total_steps_ = 0;
@@ -181,9 +215,10 @@ public:
         const std::size_t c = settings_.controlled;
         const double dt = settings_.dt;
 
-        // ∂u/∂a and ∂(x'_c, v'_c)/∂a: one dual pass through the controlled vehicle's update.
+        // ∂ã/∂a, ∂u/∂a and ∂(x'_c, v'_c)/∂a: one dual pass through the controlled vehicle's update.
         const auto d = controlled_update(seed<1>(a, 0), false);
         const double du = d.command.d[0];
+        const double dclip = d.action.d[0];
         const double dv = d.v.d[0];
         StepResult& r = result_;
         r.d_state_d_action.resize(n);
@@ -195,10 +230,11 @@ public:
         if (now_.collision) {
             r.d_reward_d_action = 0.0;
         } else {
-            const RewardInput<double> in{now_.state.v, now_.acceleration, now_.command, previous_command_};
+            const RewardInput<double> in{now_.state.v, now_.acceleration, now_.command, previous_command_,
+                                         now_.action};
             value_and_gradient(reward_, in, reward_gradient_);
             r.d_reward_d_action = reward_gradient_.d_speed[c] * dv + reward_gradient_.d_acceleration[c] * (dv / dt) +
-                                  reward_gradient_.d_command * du;
+                                  reward_gradient_.d_command * du + reward_gradient_.d_action * dclip;
         }
         observation_jvp(r.d_state_d_action, r.d_observation_d_action);
 
@@ -215,6 +251,7 @@ public:
         info.applied_action = now_.command;
         info.expert_action = now_.expert;
         info.gated = now_.gated;
+        info.capped = now_.capped;
 
         commit(now_);
         ++episode_steps_;
@@ -236,7 +273,7 @@ public:
         const double t_next = time_of(total_steps_ + 1);
         out.reward = out.collision ? S{}
                                    : S(reward_.value(RewardInput<S>{out.state.v, out.acceleration, out.command,
-                                                                    S(previous_command_)}));
+                                                                    S(previous_command_), out.action}));
         out.observation.resize(scenario_.observation_size());
         scenario_.observe(*road_, out.state, t_next, out.leaders, settings_.controlled, std::span<S>(out.observation));
     }
@@ -263,6 +300,9 @@ public:
     std::size_t steps() const noexcept { return episode_steps_; }
     /// The safety expert's command a_e (m/s²) at the current state.
     double expert_action() const noexcept { return expert_; }
+    /// The controlled vehicle's safe speed v_safe behind its leader at the current state (m/s;
+    /// +∞ without the safe-speed layer or on a free road): the next speed's cap.
+    double safe_speed() const noexcept { return safe_speed_; }
     /// u_{t−1}: the command applied in the last step, m/s².
     double previous_command() const noexcept { return previous_command_; }
     const EnvSettings& settings() const noexcept { return settings_; }
@@ -273,10 +313,12 @@ public:
 private:
     template <class S>
     struct ControlledUpdate {
-        S command;
+        S action;   // ã
+        S command;  // u
         S x;
         S v;
         bool gated;
+        bool capped;
     };
 
     static Sc validated(Sc scenario) {
@@ -294,16 +336,31 @@ private:
                                    ": no episode is running (call reset first, and again after terminated or truncated)");
     }
 
-    // The command u and the controlled vehicle's update, for any scalar.
+    // ã, the command u (clip, gate, cap) and the controlled vehicle's update, for any scalar.
     template <class S>
     ControlledUpdate<S> controlled_update(const S& a, bool expert_drives) const {
         const std::size_t c = settings_.controlled;
         const bool gated = expert_drives || (settings_.gating.enabled && expert_ < settings_.gating.threshold);
-        const S u = gated ? S(expert_) : detail::clip_action(a, settings_.action.low, settings_.action.high);
+        const S clipped = detail::clip_action(a, settings_.action.low, settings_.action.high);
+        const S chosen = gated ? S(expert_) : clipped;
+        // The cap (v_safe − v_c)/dt is +∞ without the layer; a tie keeps the chosen command.
+        const double cap = (safe_speed_ - state_.v[c]) / settings_.dt;
+        const bool capped = cap < value_of(chosen);
+        const S u = capped ? S(cap) : chosen;
         const detail::CommandKernel<S> kernel{length(), u};
         const auto next = euler_.vehicle_step(kernel, S(state_.x[c]), S(state_.v[c]), S(leaders_.spacing[c]),
                                               S(leaders_.v_lead[c]));
-        return {u, next.x, next.v, gated};
+        return {clipped, u, next.x, next.v, gated, capped};
+    }
+
+    // What the reward's episode hook is told about a new road (file comment).
+    EpisodeStart episode_start(const Road& road) const {
+        EpisodeStart start;
+        if constexpr (requires { road.length(); }) {
+            const double gap = road.length() / static_cast<double>(settings_.vehicles) - length();
+            start.equilibrium_speed = idm_.equilibrium_speed(gap);
+        }
+        return start;
     }
 
     // s', ā, u and the collision check of one step (no reward, no observation).
@@ -334,7 +391,9 @@ private:
         out.state.x[c] = ctl.x;
         out.state.v[c] = ctl.v;
         out.command = ctl.command;
+        out.action = ctl.action;
         out.gated = ctl.gated;
+        out.capped = ctl.capped;
         out.expert = expert_;
         for (std::size_t i = 0; i < n; ++i) out.acceleration[i] = (out.state.v[i] - v[i]) / dt;
 
@@ -383,7 +442,8 @@ private:
         begin_step();
     }
 
-    // Draws the humans' noise for the coming step and evaluates the expert at the current state.
+    // Draws the humans' noise for the coming step and evaluates the expert and the safe speed at
+    // the current state.
     void begin_step() {
         const std::size_t n = state_.size();
         const std::size_t c = settings_.controlled;
@@ -392,6 +452,9 @@ private:
             for (std::size_t i = 0; i < n; ++i)
                 if (i != c) noise_[i] = noise_scale_ * rng_.normal();
         expert_ = idm_.acceleration(state_.v[c], leaders_.v_lead[c], leaders_.spacing[c] - length());
+        safe_speed_ = settings_.safe_speed.enabled
+                          ? safe_model_.safe_speed(leaders_.spacing[c] - length(), leaders_.v_lead[c], settings_.dt)
+                          : std::numeric_limits<double>::infinity();
     }
 
     void write_reset_result() {
@@ -418,6 +481,7 @@ private:
         info.applied_action = previous_command_;
         info.expert_action = expert_;
         info.gated = false;
+        info.capped = false;
     }
 
     Sc scenario_;
@@ -425,6 +489,7 @@ private:
     Reward reward_;
     Fuel fuel_;
     Idm<double> idm_;
+    Krauss<double> safe_model_;  // its safe speed is the safe-speed layer's
     ExplicitEuler euler_;
     double noise_scale_;  // √dt σ, m/s²
 
@@ -434,6 +499,7 @@ private:
     Leaders<double> leaders_;    // of state_ at time()
     std::vector<double> noise_;  // the humans' noise for the coming step, m/s²
     double expert_ = 0.0;        // a_e at state_
+    double safe_speed_ = std::numeric_limits<double>::infinity();  // v_safe at state_, m/s
     double previous_command_ = 0.0;
     std::size_t total_steps_ = 0;  // warm-up included
     std::size_t episode_steps_ = 0;

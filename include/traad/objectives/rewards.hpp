@@ -4,7 +4,9 @@
 ///
 /// An objective is a function of one step's outcome (`RewardInput`): the speeds v_i (m/s) of
 /// the N vehicles of the lane after the step, their accelerations ā_i (m/s²) over the step,
-/// the controlled vehicle's applied command u_t and its previous command u_{t−1} (m/s²):
+/// the controlled vehicle's applied command u_t and its previous command u_{t−1} (m/s²), and
+/// the policy's action a_t (m/s²: clipped to the action bounds, before any safety layer — the
+/// environments' gate and safe-speed cap may replace it, u_t ≠ a_t then):
 ///
 ///     R_vel  = (1/N) Σ_i v_i                                          (m/s; the paper's traffic flow)
 ///     R_mpg  = 1/(1609 M) Σ_{i: g_i > 0} v_i / g_i,  g_i = g(v_i, ā_i)  (miles per gallon; FLOW counts
@@ -12,8 +14,10 @@
 ///     J      = |u_t − u_{t−1}|   or, squared,  (u_t − u_{t−1})²        (m/s², (m/s²)²; "jerk")
 ///     R_comb = α R_vel + β R_mpg − λ J                                (the paper; its authors' code:
 ///              α = β = 0.5, λ = 0.1, squared J)
-///     R_des  = max(‖v* 1‖ − ‖v − v* 1‖, 0) / ‖v* 1‖                    (FLOW's desired_velocity, v* = 20 m/s)
-///     R_ring = η₂ mean(v) / v_ref − η |u_t|                           (FLOW's ring: η₂ = η = 4, v_ref = 20 m/s)
+///     R_des  = max(‖v* 1‖ − ‖v − v* 1‖, 0) / ‖v* 1‖                    (FLOW's desired_velocity, v* = 20 m/s,
+///              or the ring's equilibrium speed of each episode: `DesiredVelocity::ring_equilibrium()`)
+///     R_ring = η₂ mean(v) / v_ref − η |a_t|                           (FLOW's ring: η₂ = η = 4, v_ref = 20 m/s;
+///              FLOW penalises the RL action, not the command SUMO applied)
 ///
 /// Gradients (w = the weight the caller accumulates with; g_v = ∂g/∂v, g_a = ∂g/∂a):
 ///
@@ -21,10 +25,10 @@
 ///     ∂R_mpg/∂v_i = (1/g_i − v_i g_v/g_i²) / (1609 M),   ∂R_mpg/∂ā_i = −v_i g_a / (g_i² 1609 M)
 ///     ∂J/∂u_t = sign(u_t − u_{t−1})  or  2 (u_t − u_{t−1});   ∂J/∂u_{t−1} = −∂J/∂u_t
 ///     ∂R_des/∂v_i = −(v_i − v*) / (‖v − v* 1‖ ‖v* 1‖)   where the max is active
-///     ∂R_ring/∂v_i = η₂ / (v_ref N),   ∂R_ring/∂u_t = −η sign(u_t)
+///     ∂R_ring/∂v_i = η₂ / (v_ref N),   ∂R_ring/∂a_t = −η sign(a_t)
 ///
 /// Kinks (the library's rules): sign(0) = 0, so |·| has zero derivative at 0 (J at u_t = u_{t−1},
-/// R_ring at u_t = 0); R_des has zero gradient where the max is clipped (ties included) and where
+/// R_ring at a_t = 0); R_des has zero gradient where the max is clipped (ties included) and where
 /// v = v* 1 exactly (the norm's kink); R_mpg inherits the fuel model's kinks (objectives/fuel.hpp)
 /// and jumps where a vehicle's g crosses 0 (M changes). The gradients are exact elsewhere. The
 /// mpg gradient is in gallons throughout (the authors' code multiplied ml/s by 3785 instead of
@@ -33,11 +37,18 @@
 /// Every objective offers `value(in)` for any scalar (double or a dual: the tests check the
 /// hand-derived gradients against it) and `add_gradient(in, w, g)`, which adds w·∂R into `g`
 /// and returns R; `value_and_gradient(objective, in, g)` resets `g` first.
+///
+/// Episode hook. An objective may also offer `begin_episode(const EpisodeStart&)` (concept
+/// `EpisodeAware`); `TrafficEnv::reset` calls it with facts of the new episode's road before
+/// the warm-up. `DesiredVelocity::ring_equilibrium()` takes its target from it; objectives
+/// without the member are untouched.
 
 #include <cmath>
 #include <concepts>
 #include <cstddef>
+#include <limits>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -60,6 +71,7 @@ struct RewardInput {
     std::span<const S> acceleration;  ///< ā_i over the step, m/s² (same length as `speed`)
     S command{};                      ///< u_t, the controlled vehicle's applied command, m/s²
     S previous_command{};             ///< u_{t−1}, m/s²
+    S action{};                       ///< a_t, the policy's action clipped to the bounds, before any safety layer, m/s²
 };
 
 /// ∂R with respect to every input of a `RewardInput` (same layout).
@@ -68,6 +80,7 @@ struct RewardGradient {
     std::vector<double> d_acceleration;  ///< ∂R/∂ā_i, per m/s²
     double d_command = 0.0;              ///< ∂R/∂u_t, per m/s²
     double d_previous_command = 0.0;     ///< ∂R/∂u_{t−1}, per m/s²
+    double d_action = 0.0;               ///< ∂R/∂a_t, per m/s²
 
     /// N vehicles, all entries 0; keeps capacity, so a reused gradient does not allocate.
     void reset(std::size_t n) {
@@ -75,8 +88,21 @@ struct RewardGradient {
         d_acceleration.assign(n, 0.0);
         d_command = 0.0;
         d_previous_command = 0.0;
+        d_action = 0.0;
     }
 };
+
+/// What `TrafficEnv::reset` tells an `EpisodeAware` objective about a new episode.
+struct EpisodeStart {
+    /// The IDM equilibrium speed (m/s) of the uniform flow of the episode's N vehicles evenly
+    /// spread over the road's length ℓ (gap ℓ/N − l, `Idm::equilibrium_speed`); NaN on a road
+    /// without a length (an open lane).
+    double equilibrium_speed = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// An objective with the episode hook `begin_episode(start)` (file comment).
+template <class R>
+concept EpisodeAware = requires(R& r, const EpisodeStart& start) { r.begin_episode(start); };
 
 /// An objective of one step: `value(in)` for double and dual inputs, and `add_gradient(in, w, g)`
 /// adding w·∂R into g (sized to the input by the caller) and returning R.
@@ -257,17 +283,43 @@ private:
 
 /// FLOW's `desired_velocity`: max(‖v* 1‖ − ‖v − v* 1‖, 0) / ‖v* 1‖, in [0, 1]. FLOW adds float32's
 /// epsilon (1.2e-7) to the denominator against a zero target; traad requires v* > 0 instead.
+/// The target is fixed, or (`ring_equilibrium()`) the equilibrium speed of each episode's road.
 class DesiredVelocity {
 public:
     /// Throws InvalidArgument unless the target speed v* (m/s) is finite and > 0.
     explicit DesiredVelocity(double target = 20.0) : target_(target) {
         detail::require_positive("DesiredVelocity", "target", target);
     }
+
+    /// v* = the IDM equilibrium speed of the uniform flow on each episode's road (the ring's
+    /// length is drawn per episode), set by `begin_episode` at every `TrafficEnv::reset`. Until
+    /// the first reset there is no target: `value` and `add_gradient` throw std::logic_error.
+    static DesiredVelocity ring_equilibrium() {
+        DesiredVelocity r;
+        r.target_ = std::numeric_limits<double>::quiet_NaN();
+        r.follows_equilibrium_ = true;
+        return r;
+    }
+
+    /// v*, m/s (NaN for `ring_equilibrium()` before the first episode).
     double target() const noexcept { return target_; }
+    /// The target follows each episode's equilibrium speed (`ring_equilibrium()`).
+    bool follows_equilibrium() const noexcept { return follows_equilibrium_; }
+
+    /// The episode hook: with `ring_equilibrium()`, v* = start.equilibrium_speed; throws
+    /// InvalidArgument (nothing changes) unless that is finite and > 0 (a road with a length on
+    /// which the uniform flow moves). A fixed target ignores it.
+    void begin_episode(const EpisodeStart& start) {
+        if (!follows_equilibrium_) return;
+        detail::require_positive("DesiredVelocity::ring_equilibrium", "equilibrium_speed (the target of the episode)",
+                                 start.equilibrium_speed);
+        target_ = start.equilibrium_speed;
+    }
 
     template <class S>
     S value(const RewardInput<S>& in) const {
         detail::check_reward_input("DesiredVelocity", in);
+        require_target();
         using std::sqrt;
         const double max_cost = target_ * std::sqrt(static_cast<double>(in.speed.size()));
         S sq{};
@@ -278,6 +330,7 @@ public:
     double add_gradient(const RewardInput<double>& in, double weight, RewardGradient& g) const {
         detail::check_reward_input("DesiredVelocity", in);
         detail::check_gradient_size("DesiredVelocity", g, in.speed.size());
+        require_target();
         const double max_cost = target_ * std::sqrt(static_cast<double>(in.speed.size()));
         double sq = 0.0;
         for (double v : in.speed) sq += (v - target_) * (v - target_);
@@ -292,10 +345,18 @@ public:
     }
 
 private:
+    void require_target() const {
+        if (!(target_ > 0.0))
+            throw std::logic_error(
+                "traad: DesiredVelocity::ring_equilibrium: no target yet (TrafficEnv::reset sets it at every episode)");
+    }
+
     double target_;
+    bool follows_equilibrium_ = false;
 };
 
-/// FLOW's reward on the ring (WaveAttenuationEnv): η₂ mean(v) / v_ref − η |u_t|.
+/// FLOW's reward on the ring (WaveAttenuationEnv): η₂ mean(v) / v_ref − η |a_t|, a_t the policy's
+/// (clipped) action, not the applied command u_t (FLOW's compute_reward sees the RL action).
 class WaveAttenuationReward {
 public:
     /// Throws InvalidArgument unless η₂, η >= 0 and v_ref > 0 (all finite). Defaults are FLOW's.
@@ -310,13 +371,13 @@ public:
 
     template <class S>
     S value(const RewardInput<S>& in) const {
-        return speed_weight_ / reference_speed_ * velocity_.value(in) - action_weight_ * detail::abs_of(in.command);
+        return speed_weight_ / reference_speed_ * velocity_.value(in) - action_weight_ * detail::abs_of(in.action);
     }
     double add_gradient(const RewardInput<double>& in, double weight, RewardGradient& g) const {
         const double k = speed_weight_ / reference_speed_;
         const double mean = velocity_.add_gradient(in, weight * k, g);
-        g.d_command -= weight * action_weight_ * detail::sign_of(in.command);
-        return k * mean - action_weight_ * std::abs(in.command);
+        g.d_action -= weight * action_weight_ * detail::sign_of(in.action);
+        return k * mean - action_weight_ * std::abs(in.action);
     }
 
 private:
