@@ -35,7 +35,7 @@ CTEST_ARGS     ?=
 DEMO           ?= ring_waves
 DEMO_ARGS      ?=
 # After the demo: under a minute of DiffPPO on the ring, ungated (examples/figure_eight_rl.cpp, README.md).
-DEMO_RL_ARGS   ?= --env ring --reward desired --target 5 --algo ppo --delta 0.1 --steps 100000 --out out/demo_rl
+DEMO_RL_ARGS   ?= --env ring --reward desired --target 5 --algo ppo --delta 0.1 --steps 102400 --out out/demo_rl
 # Where reproduce-distill finds the phase-1 sweep (reproduce-rl's out/rl).
 RL_DIR         ?= out/rl
 

@@ -1,15 +1,17 @@
 // Environment steps per second with the one-step gradients (the normal `step(a)`: observation,
-// reward, flags, info and ∂r/∂a, ∂s'/∂a, ∂o'/∂a), single thread and through EnvBatch.
+// reward, flags, info and ∂r/∂a, ∂s'/∂a, ∂o'/∂a), single thread and through VectorEnv.
 //
 //   ring/1            RingEnv (FLOW's ring, 22 vehicles) on a 260 m ring, one thread
 //   figure_eight/1    FigureEightEnv<FigureEight> (FLOW's figure-eight, 14 vehicles), one thread
-//   ring_batch/8      8 RingEnv in an EnvBatch on 2 threads (the calling one included)
-//   figure_eight_batch/8  8 FigureEightEnv<FigureEight> in an EnvBatch on 2 threads
-//   …_batch/64        the same with 64 environments (the threads' hand-off amortized)
+//   ring_vector_step/B/P     B RingEnv in a VectorEnv on P threads, `step` (one hand-off per step)
+//   ring_vector_segment/B/P  the same through `run_segment` of 256 steps (one hand-off per segment)
+//   figure_eight_vector_…    the same with FigureEightEnv<FigureEight>
 //
-// items_per_second = environment steps per second (a batch step counts its environments).
-// Episodes are reset before the timed loop; when one ends (horizon or collision) the timer is
-// paused while it is reset (counter "resets": episodes ended). The actions cycle through 8
+// items_per_second = environment steps per second (a vector step counts its environments).
+// Single environments are reset before the timed loop and, when an episode ends, with the timer
+// paused (counter "resets"); a VectorEnv resets its ended episodes itself inside the timed
+// step, as a learner's rollout does (a reset runs the warm-up, so those steps cost more).
+// The actions cycle through 8
 // prepared values; gating is on (the safety expert takes over when it brakes), so that the
 // open-loop actions do not drive the controlled vehicle into its leader and episodes run to the
 // horizon, as a trained policy's would. A gated step costs what any step costs: the expert is
@@ -22,9 +24,11 @@
 #include <cstdint>
 #include <vector>
 
-#include <traad/env/batch.hpp>
+#include <Eigen/Core>
+
 #include <traad/env/figure_eight_env.hpp>
 #include <traad/env/ring_env.hpp>
+#include <traad/env/vector_env.hpp>
 #include <traad/road/figure_eight.hpp>
 
 namespace {
@@ -70,45 +74,51 @@ void bench_single(benchmark::State& state, Env env) {
 }
 
 template <class Env>
-void bench_batch(benchmark::State& state, const Env& prototype) {
+void bench_vector_step(benchmark::State& state, const Env& prototype) {
     const auto count = static_cast<std::size_t>(state.range(0));
-    traad::EnvBatch<Env> batch(count, prototype, 2);
-    std::uint64_t base = 1;
-    batch.reset(traad::EnvBatch<Env>::seeds(base, count));
-    std::vector<double> a(count);
-    std::size_t k = 0, resets = 0;
+    traad::VectorEnv<Env> envs(prototype, count, 1, static_cast<std::size_t>(state.range(1)));
+    envs.reset();
+    Eigen::VectorXd a(static_cast<Eigen::Index>(count));
+    std::size_t k = 0;
     for (auto _ : state) {
-        for (std::size_t e = 0; e < count; ++e) a[e] = actions[(k + e) % actions.size()];
+        for (std::size_t e = 0; e < count; ++e) a(static_cast<Eigen::Index>(e)) = actions[(k + e) % actions.size()];
         ++k;
-        batch.step(a);
-        benchmark::DoNotOptimize(batch.result(0).d_reward_d_action);
-        bool ended = false;
-        for (std::size_t e = 0; e < count; ++e) ended |= !batch.env(e).running();
-        if (ended) {
-            state.PauseTiming();
-            ++base;
-            for (std::size_t e = 0; e < count; ++e)
-                if (!batch.env(e).running()) {
-                    batch.env(e).reset(traad::EnvRandom::derive_seed(base, e));
-                    ++resets;
-                }
-            state.ResumeTiming();
-        }
+        envs.step(a);
+        benchmark::DoNotOptimize(envs.d_reward_d_action().data());
     }
     state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * count));
-    state.counters["resets"] = static_cast<double>(resets);
+}
+
+template <class Env>
+void bench_vector_segment(benchmark::State& state, const Env& prototype) {
+    constexpr std::size_t steps = 256;
+    const auto count = static_cast<std::size_t>(state.range(0));
+    traad::VectorEnv<Env> envs(prototype, count, 1, static_cast<std::size_t>(state.range(1)));
+    envs.reset();
+    const auto actor = [](std::size_t, std::size_t first, std::size_t, std::size_t t, Eigen::Ref<Eigen::VectorXd> a) {
+        for (Eigen::Index j = 0; j < a.size(); ++j) a(j) = actions[(t + first + static_cast<std::size_t>(j)) % actions.size()];
+    };
+    const auto record = [&](std::size_t, std::size_t e, std::size_t) {
+        benchmark::DoNotOptimize(envs.d_reward_d_action()(static_cast<Eigen::Index>(e)));
+    };
+    for (auto _ : state) envs.run_segment(steps, actor, record);
+    state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * count * steps));
 }
 
 void BM_ring(benchmark::State& state) { bench_single(state, make_ring()); }
 void BM_figure_eight(benchmark::State& state) { bench_single(state, make_eight()); }
-void BM_ring_batch(benchmark::State& state) { bench_batch(state, make_ring()); }
-void BM_figure_eight_batch(benchmark::State& state) { bench_batch(state, make_eight()); }
+void BM_ring_vector_step(benchmark::State& state) { bench_vector_step(state, make_ring()); }
+void BM_ring_vector_segment(benchmark::State& state) { bench_vector_segment(state, make_ring()); }
+void BM_figure_eight_vector_step(benchmark::State& state) { bench_vector_step(state, make_eight()); }
+void BM_figure_eight_vector_segment(benchmark::State& state) { bench_vector_segment(state, make_eight()); }
 
 }  // namespace
 
 BENCHMARK(BM_ring)->Name("env_step/ring/1")->UseRealTime();
 BENCHMARK(BM_figure_eight)->Name("env_step/figure_eight/1")->UseRealTime();
-BENCHMARK(BM_ring_batch)->Name("env_step/ring_batch")->Arg(8)->Arg(64)->UseRealTime();
-BENCHMARK(BM_figure_eight_batch)->Name("env_step/figure_eight_batch")->Arg(8)->Arg(64)->UseRealTime();
+BENCHMARK(BM_ring_vector_step)->Name("env_step/ring_vector_step")->Args({64, 1})->Args({64, 2})->UseRealTime();
+BENCHMARK(BM_ring_vector_segment)->Name("env_step/ring_vector_segment")->Args({64, 1})->Args({64, 2})->UseRealTime();
+BENCHMARK(BM_figure_eight_vector_step)->Name("env_step/figure_eight_vector_step")->Args({64, 1})->Args({64, 2})->UseRealTime();
+BENCHMARK(BM_figure_eight_vector_segment)->Name("env_step/figure_eight_vector_segment")->Args({64, 1})->Args({64, 2})->UseRealTime();
 
 BENCHMARK_MAIN();

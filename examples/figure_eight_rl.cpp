@@ -4,8 +4,20 @@
 // baseline (the controlled vehicle driving as its IDM expert).
 //
 //   figure_eight_rl --algo ppo|trpo --delta δ --seed s --steps n --out DIR [--env figure_eight|ring]
-//                   [--gate T] [--reward flow|desired|combined|no_velocity|no_fuel|no_jerk] [--target V] [--normalize]
-//                   [--gamma G] [--lambda L]
+//                   [--gate T] [--reward flow|desired|desired_eq|combined|no_velocity|no_fuel|no_jerk] [--target V] [--normalize]
+//                   [--gamma G] [--lambda L] [--preset flow] [--envs B] [--threads P] [--rollout T]
+//                   [--hidden 32,32,32] [--epochs E] [--minibatch M] [--lr X] [--entropy C]
+//                   [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed]
+//
+// --envs B steps B environments in lockstep (VectorEnv) on --threads P threads, --rollout T steps
+// each per iteration (T·B samples); --preset flow is FLOW's example trainers' setting: 20 rollouts
+// of one whole episode per iteration (B = 20, T = the horizon), γ = 0.999, λ = 0.97, hidden
+// [32, 32, 32], minibatch 4096 (flags after it override it). --eval-every K evaluates the mean
+// action every K iterations on --eval-episodes held-out episodes and keeps the best policy by
+// mean return as .best.policy.txt beside the last one (.policy.txt); the final evaluation
+// (.eval.csv) then uses the best one. --uphill draws DiffPPO/DiffTRPO's offsets along ∂r/∂a.
+// --safe-speed adds FLOW's safety layer (the command capped so that the controlled vehicle
+// stays at or below the safe speed behind its leader), with or without the gate.
 //
 // --gate T turns on the paper's gating (the IDM expert's command is applied whenever it is below
 // T m/s², T = 0: whenever it brakes); --reward picks FLOW's reward of the environment (default) or
@@ -25,8 +37,10 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include <traad/env/episode_metrics.hpp>
 #include <traad/env/figure_eight_env.hpp>
@@ -56,14 +70,40 @@ struct Options {
     bool normalize = false;
     bool smoke = false;
     bool quiet = false;
+    std::size_t envs = 1;
+    std::size_t threads = 1;
+    std::size_t rollout = 2048;  // T, steps per environment per iteration
+    std::vector<std::size_t> hidden = {64, 64};
+    std::size_t epochs = 10;
+    std::size_t minibatch = 64;
+    double lr = 3e-4;
+    double entropy = 0.0;
+    std::size_t eval_every = 0;  // iterations (0: no evaluation during training)
+    std::size_t eval_episodes = 4;
+    bool uphill = false;
+    bool preset_flow = false;
+    bool safe_speed = false;  // FLOW's safety layer: the command capped at the safe speed behind the leader
 };
+
+std::vector<std::size_t> parse_widths(const std::string& text) {
+    std::vector<std::size_t> widths;
+    std::size_t at = 0;
+    while (at <= text.size()) {
+        const std::size_t comma = std::min(text.find(',', at), text.size());
+        widths.push_back(std::stoul(text.substr(at, comma - at)));
+        at = comma + 1;
+    }
+    return widths;
+}
 
 [[noreturn]] void usage(const std::string& problem) {
     std::cerr << "figure_eight_rl: " << problem << "\n"
               << "usage: figure_eight_rl [--env figure_eight|ring] [--algo ppo|trpo] [--delta D] [--seed S]\n"
               << "                       [--steps N] [--out DIR] [--gate T] [--normalize] [--gamma G] [--lambda L]\n"
-              << "                       [--log-std S]\n"
-              << "                       [--reward flow|desired|combined|no_velocity|no_fuel|no_jerk] [--target V] [--quiet] [--smoke]\n";
+              << "                       [--log-std S] [--preset flow] [--envs B] [--threads P] [--rollout T]\n"
+              << "                       [--hidden W1,W2,..] [--epochs E] [--minibatch M] [--lr X] [--entropy C]\n"
+              << "                       [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed]\n"
+              << "                       [--reward flow|desired|desired_eq|combined|no_velocity|no_fuel|no_jerk] [--target V] [--quiet] [--smoke]\n";
     std::exit(2);
 }
 
@@ -91,6 +131,26 @@ Options parse(int argc, char** argv) {
             else if (arg == "--lambda") o.lambda = std::stod(value());
             else if (arg == "--quiet") o.quiet = true;
             else if (arg == "--smoke") o.smoke = true;
+            else if (arg == "--preset") {
+                if (value() != "flow") usage("--preset must be flow");
+                o.preset_flow = true;
+                o.envs = 20;
+                o.rollout = 0;  // the horizon, set once the environment is known
+                o.hidden = {32, 32, 32};
+                o.minibatch = 4096;
+            }
+            else if (arg == "--envs") o.envs = std::stoull(value());
+            else if (arg == "--threads") o.threads = std::stoull(value());
+            else if (arg == "--rollout") o.rollout = std::stoull(value());
+            else if (arg == "--hidden") o.hidden = parse_widths(value());
+            else if (arg == "--epochs") o.epochs = std::stoull(value());
+            else if (arg == "--minibatch") o.minibatch = std::stoull(value());
+            else if (arg == "--lr") o.lr = std::stod(value());
+            else if (arg == "--entropy") o.entropy = std::stod(value());
+            else if (arg == "--eval-every") o.eval_every = std::stoull(value());
+            else if (arg == "--eval-episodes") o.eval_episodes = std::stoull(value());
+            else if (arg == "--uphill") o.uphill = true;
+            else if (arg == "--safe-speed") o.safe_speed = true;
             else usage("unknown argument " + std::string(arg));
         } catch (const std::logic_error&) {
             usage("bad number after " + std::string(arg));
@@ -99,20 +159,27 @@ Options parse(int argc, char** argv) {
     if (o.env != "figure_eight" && o.env != "ring") usage("--env must be figure_eight or ring");
     if (o.algo != "ppo" && o.algo != "trpo") usage("--algo must be ppo or trpo");
     if (!(o.delta >= 0.0)) usage("--delta must be >= 0");
-    if (o.reward != "flow" && o.reward != "desired" && o.reward != "combined" && o.reward != "no_velocity" && o.reward != "no_fuel" &&
+    if (o.reward != "flow" && o.reward != "desired" && o.reward != "desired_eq" && o.reward != "combined" && o.reward != "no_velocity" && o.reward != "no_fuel" &&
         o.reward != "no_jerk")
-        usage("--reward must be flow, desired, combined, no_velocity, no_fuel or no_jerk");
+        usage("--reward must be flow, desired, desired_eq, combined, no_velocity, no_fuel or no_jerk");
     if (!(o.target > 0.0)) usage("--target must be > 0");
-    if (o.smoke) o.steps = 4096;
+    if (o.envs == 0 || o.threads == 0) usage("--envs and --threads must be >= 1");
+    if (o.eval_every > 0 && o.eval_episodes == 0) usage("--eval-episodes must be >= 1");
+    if (o.smoke) {
+        o.envs = std::min<std::size_t>(o.envs, 2);
+        o.rollout = 1024;
+        o.steps = 2 * o.envs * o.rollout;
+    }
     return o;
 }
 
 // The environment of `--env`, with `horizon` steps per episode (0: FLOW's) and, when
 // `idm_only`, the IDM expert always driving the controlled vehicle.
 template <class Scenario>
-Scenario configure(Scenario sc, std::size_t horizon, double gate, bool idm_only) {
+Scenario configure(Scenario sc, std::size_t horizon, double gate, bool safe_speed, bool idm_only) {
     if (horizon > 0) sc.env.horizon = horizon;
     if (!std::isnan(gate)) sc.env.gating = {true, gate};
+    sc.env.safe_speed.enabled = safe_speed;
     if (idm_only) sc.env.gating = {true, std::numeric_limits<double>::infinity()};
     return sc;
 }
@@ -124,13 +191,36 @@ int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& b
     const std::string label = o.algo + (o.delta > 0.0 ? " diff d=" + std::to_string(o.delta).substr(0, 4) : "") +
                               " seed " + std::to_string(o.seed);
     traad::ProgressReporter progress(std::cout, label, o.steps, traad::ProgressReporter::stdout_is_terminal());
+    // Selection episodes (for the best policy) and the final evaluation's use different seeds,
+    // both far from the training episodes'.
+    double best_score = -std::numeric_limits<double>::infinity();
+    std::size_t best_iteration = 0;
+    std::optional<traad::SavedPolicy> best;
     const auto curve = traad::train(learner, [&](const traad::IterationStats& s) {
         if (!o.quiet) progress(s);
+        if (o.eval_every == 0 || s.iteration % o.eval_every != 0) return;
+        traad::PolicyController candidate(traad::snapshot(learner));
+        double score = 0.0;
+        for (std::size_t k = 0; k < o.eval_episodes; ++k)
+            score += traad::run_episode(eval_env, traad::EnvRandom::derive_seed(o.seed + 2'000'000, k), candidate).episode_return;
+        score /= static_cast<double>(o.eval_episodes);
+        if (!o.quiet) std::printf("  evaluation at iteration %zu: mean return %.3f%s\n", s.iteration, score, score > best_score ? " (best)" : "");
+        if (score > best_score) {
+            best_score = score;
+            best_iteration = s.iteration;
+            best = candidate.policy();
+        }
     });
     std::filesystem::create_directories(o.out);
     traad::write_curve_csv(o.out / (stem + ".curve.csv"), curve);
-    const traad::SavedPolicy saved = traad::snapshot(learner);
-    traad::save_policy(o.out / (stem + ".policy.txt"), saved);
+    const traad::SavedPolicy last = traad::snapshot(learner);
+    traad::save_policy(o.out / (stem + ".policy.txt"), last);
+    if (best) {
+        traad::save_policy(o.out / (stem + ".best.policy.txt"), *best);
+        std::printf("best policy: iteration %zu (selection return %.3f) -> %s\n", best_iteration, best_score,
+                    (o.out / (stem + ".best.policy.txt")).c_str());
+    }
+    const traad::SavedPolicy& saved = best ? *best : last;
 
     // Evaluation seeds lie far from the training episodes' (derive_seed(seed, k) for small k).
     traad::PolicyController controller(saved);
@@ -174,11 +264,16 @@ int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& b
 
 template <class Env, class Scenario, class Reward>
 int run(const Options& o, const Scenario& scenario, std::size_t horizon, const Reward& reward) {
-    Env env{configure(scenario, horizon, o.gate, false), reward};
-    Env eval_env{configure(scenario, horizon, o.gate, false), reward};
-    Env baseline_env{configure(scenario, horizon, o.gate, true), reward};
+    Env env{configure(scenario, horizon, o.gate, o.safe_speed, false), reward};
+    Env eval_env{configure(scenario, horizon, o.gate, o.safe_speed, false), reward};
+    Env baseline_env{configure(scenario, horizon, o.gate, o.safe_speed, true), reward};
     traad::OnPolicySettings common;
     common.total_steps = o.steps;
+    common.environments = o.envs;
+    common.threads = o.threads;
+    common.steps_per_update = o.rollout > 0 ? o.rollout : env.settings().horizon;
+    common.hidden = o.hidden;
+    if (o.uphill) common.enhancement.direction = traad::SampleEnhancement::Direction::AlongRewardGradient;
     common.seed = o.seed;
     common.normalize_observations = o.normalize;
     common.gamma = o.gamma;
@@ -186,17 +281,24 @@ int run(const Options& o, const Scenario& scenario, std::size_t horizon, const R
     common.initial_log_std = o.log_std;
     common.enhancement.enabled = o.delta > 0.0;
     common.enhancement.delta = o.delta > 0.0 ? o.delta : 0.1;
-    if (o.smoke) common.steps_per_update = 1024;
-    if (o.algo == "ppo") {
-        traad::PpoSettings s;
+    try {
+        if (o.algo == "ppo") {
+            traad::PpoSettings s;
+            s.common = common;
+            s.epochs = o.epochs;
+            s.minibatch_size = o.minibatch;
+            s.learning_rate = o.lr;
+            s.entropy_coefficient = o.entropy;
+            traad::Ppo learner(env, s);
+            return train_and_evaluate(o, learner, eval_env, baseline_env);
+        }
+        traad::TrpoSettings s;
         s.common = common;
-        traad::Ppo learner(env, s);
+        traad::Trpo learner(env, s);
         return train_and_evaluate(o, learner, eval_env, baseline_env);
+    } catch (const traad::InvalidArgument& e) {
+        usage(e.what());  // e.g. --steps that is not whole iterations
     }
-    traad::TrpoSettings s;
-    s.common = common;
-    traad::Trpo learner(env, s);
-    return train_and_evaluate(o, learner, eval_env, baseline_env);
 }
 
 }  // namespace
@@ -210,8 +312,10 @@ int main(int argc, char** argv) {
         if (o.env == "ring") return run<traad::RingEnv<>>(o, traad::RingScenario{}, horizon, traad::WaveAttenuationReward{});
         return run<traad::FigureEightEnv<Road>>(o, eight, horizon, traad::DesiredVelocity{});
     }
-    if (o.reward == "desired") {
-        const traad::DesiredVelocity reward{o.target};
+    if (o.reward == "desired" || o.reward == "desired_eq") {
+        // desired_eq: the target is each episode's equilibrium speed (the ring's varies with its length).
+        const traad::DesiredVelocity reward =
+            o.reward == "desired_eq" ? traad::DesiredVelocity::ring_equilibrium() : traad::DesiredVelocity{o.target};
         if (o.env == "ring") return run<traad::RingEnv<traad::DesiredVelocity>>(o, traad::RingScenario{}, horizon, reward);
         return run<traad::FigureEightEnv<Road>>(o, eight, horizon, reward);
     }

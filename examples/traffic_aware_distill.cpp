@@ -71,7 +71,7 @@ struct Options {
     std::filesystem::path figure_eight_teacher;  // empty: train a PPO teacher here
     std::string env = "both";
     std::size_t seeds = 10;                // evaluation episodes per method
-    std::size_t teacher_steps = 60'000;    // in-process PPO budget
+    std::size_t teacher_steps = 61'440;    // in-process PPO budget: 30 iterations of 2048 steps
     std::size_t iterations = 4;            // DAgger iterations (the first: the teacher drives)
     std::size_t episodes = 2;              // DAgger episodes per iteration
     std::size_t horizon = 0;               // steps per episode (0: FLOW's)

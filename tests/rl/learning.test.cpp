@@ -92,6 +92,28 @@ TEST_CASE("a run is a function of its seed") {
     CHECK(run(6) != a);
 }
 
+TEST_CASE("a batched run is the same for any number of threads") {
+    const auto run = [](std::size_t threads) {
+        auto env = traad::test::make_target_speed_env();
+        traad::PpoSettings s;
+        s.common = common(true, 0.1);
+        s.common.steps_per_update = 250;
+        s.common.environments = 4;
+        s.common.threads = threads;
+        s.common.total_steps = 3000;
+        s.common.normalize_observations = true;
+        s.common.scale_rewards = true;
+        traad::Ppo ppo(env, s);
+        const auto curve = traad::train(ppo);
+        CHECK(curve.size() == 3);
+        CHECK(curve.back().env_steps == 3000);
+        return ppo.policy_parameters();
+    };
+    const auto one = run(1);
+    CHECK(run(2) == one);  // bit for bit
+    CHECK(run(3) == one);
+}
+
 TEST_CASE("learners reject bad settings before touching the environment") {
     auto env = traad::test::make_target_speed_env();
     traad::PpoSettings p;
@@ -110,5 +132,13 @@ TEST_CASE("learners reject bad settings before touching the environment") {
     t = {};
     t.common.total_steps = 10;
     CHECK_THROWS_WITH_AS(traad::Trpo(env, t), doctest::Contains("total_steps"), traad::InvalidArgument);
+    t = {};
+    t.common.environments = 4;
+    t.common.total_steps = 3 * 2048 * 4 + 100;  // not whole iterations: said, not rounded
+    CHECK_THROWS_WITH_AS(traad::Trpo(env, t), doctest::Contains("multiple of steps_per_update x environments = 8192"),
+                         traad::InvalidArgument);
+    t = {};
+    t.common.environments = 0;
+    CHECK_THROWS_WITH_AS(traad::Trpo(env, t), doctest::Contains("environments"), traad::InvalidArgument);
     CHECK_FALSE(env.running());
 }

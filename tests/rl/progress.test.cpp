@@ -35,6 +35,12 @@ TEST_CASE("ProgressReporter prints one line per iteration, or redraws a bar on a
     CHECK(text.find("kl  0.01230  clip 0.250") != std::string::npos);
     CHECK(std::count(text.begin(), text.end(), '\n') == 2);
     CHECK(text.find('\r') == std::string::npos);
+    CHECK(text.find("ETA") != std::string::npos);
+    std::ostringstream none;
+    traad::ProgressReporter no_episode(none, "ppo", 200, false);
+    no_episode(row(1, 100, std::nan("")));  // no episode ended: a dash, not "nan"
+    CHECK(none.str().find(" \u2014  kl") != std::string::npos);
+    CHECK(none.str().find("nan") == std::string::npos);
 
     std::ostringstream bar;
     traad::ProgressReporter interactive(bar, "trpo", 200, true);

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -38,11 +39,18 @@ TEST_CASE("offsets lie within the bound; along sign(dr/da) they share its sign")
     e.delta = 0.2;
     CHECK(e.max_offset(0.1) == doctest::Approx(2.0));
     CHECK(e.max_offset(0.0) == 0.0);
-    CHECK(e.offset(2.0, 5.0, 0.0) == -2.0);
-    CHECK(e.offset(2.0, 5.0, 0.75) == doctest::Approx(1.0));
+    const double inf = std::numeric_limits<double>::infinity();
+    CHECK(e.offset(2.0, -inf, inf, 5.0, 0.0) == -2.0);
+    CHECK(e.offset(2.0, -inf, inf, 5.0, 0.75) == doctest::Approx(1.0));
+    // Near the bounds, ã = a + ε stays inside: a = 0.5 in [−1, 1] leaves ε in [−1.5, 0.5].
+    CHECK(e.offset(2.0, -1.5, 0.5, 5.0, 0.0) == -1.5);
+    CHECK(e.offset(2.0, -1.5, 0.5, 5.0, 0.999) == doctest::Approx(0.498));  // −1.5 + 0.999 · 2
+    CHECK(e.offset(2.0, 0.0, 0.5, 5.0, 0.0) == 0.0);                        // a at the lower bound
     e.direction = traad::SampleEnhancement::Direction::AlongRewardGradient;
-    CHECK(e.offset(2.0, -5.0, 0.75) == doctest::Approx(-1.5));
-    CHECK(e.offset(2.0, 3.0, 0.75) == doctest::Approx(1.5));
+    CHECK(e.offset(2.0, -inf, inf, -5.0, 0.75) == doctest::Approx(-1.5));
+    CHECK(e.offset(2.0, -inf, inf, 3.0, 0.75) == doctest::Approx(1.5));
+    CHECK(e.offset(2.0, -1.5, 0.5, 3.0, 0.5) == doctest::Approx(0.25));  // uphill, capped at high − a = 0.5
+    CHECK(e.offset(2.0, -1.5, 0.5, -3.0, 0.5) == doctest::Approx(-0.75));
     e.samples_per_experience = 0;
     CHECK_THROWS_AS(e.validate("test"), traad::InvalidArgument);
 }
@@ -72,6 +80,8 @@ TEST_CASE("perturbed samples: bound, state, log-probability and the corrected-GA
         REQUIRE(source < t);
         const double eps = b.batch_actions(0, j) - b.actions(0, source);
         CHECK(std::abs(eps) * b.state_gradient_norms(source) <= 0.05 * (1 + 1e-12));
+        CHECK(b.batch_actions(0, j) >= env.action_bounds().low);  // ã inside the bounds
+        CHECK(b.batch_actions(0, j) <= env.action_bounds().high);
         Eigen::MatrixXd next = b.next_observations.col(source) + eps * b.next_observation_gradients.col(source);
         const double v_next = core.critic().forward(core.critic_parameters(), next, ws)(0, 0);
         const double gamma = b.terminated[static_cast<std::size_t>(source)] ? 0.0 : 0.99;

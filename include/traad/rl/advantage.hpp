@@ -14,6 +14,7 @@
 
 #include <cstddef>
 #include <string>
+#include <span>
 #include <vector>
 
 #include <Eigen/Core>
@@ -27,8 +28,8 @@ namespace traad {
 inline void generalized_advantages(const Eigen::Ref<const Eigen::VectorXd>& rewards,
                                    const Eigen::Ref<const Eigen::VectorXd>& values,
                                    const Eigen::Ref<const Eigen::VectorXd>& next_values,
-                                   const std::vector<unsigned char>& terminated,
-                                   const std::vector<unsigned char>& episode_end, double gamma, double lambda,
+                                   std::span<const unsigned char> terminated,
+                                   std::span<const unsigned char> episode_end, double gamma, double lambda,
                                    Eigen::Ref<Eigen::VectorXd> advantages) {
     constexpr const char* ctx = "generalized_advantages";
     const Eigen::Index n = rewards.size();

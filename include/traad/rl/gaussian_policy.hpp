@@ -66,6 +66,14 @@ public:
         return mean_.forward(theta.head(mean_parameters()), observations, ws);
     }
 
+    /// `mean` with each column computed on its own (`Mlp::forward_each`): a column's bits do not
+    /// depend on the rest of the batch.
+    const Eigen::MatrixXd& mean_each(const Eigen::Ref<const Eigen::VectorXd>& theta,
+                                     const Eigen::Ref<const Eigen::MatrixXd>& observations, MlpWorkspace& ws) const {
+        check(theta, "mean_each");
+        return mean_.forward_each(theta.head(mean_parameters()), observations, ws);
+    }
+
     /// log σ (A), a copy.
     Eigen::VectorXd log_std(const Eigen::Ref<const Eigen::VectorXd>& theta) const {
         check(theta, "log_std");

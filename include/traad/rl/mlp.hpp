@@ -110,20 +110,17 @@ public:
     /// a_L for the batch `input` (n_0 × B); the result lives in `ws` until its next pass.
     const Eigen::MatrixXd& forward(const Eigen::Ref<const Eigen::VectorXd>& theta,
                                    const Eigen::Ref<const Eigen::MatrixXd>& input, MlpWorkspace& ws) const {
-        check_parameters(theta, "forward");
-        if (input.rows() != static_cast<Eigen::Index>(input_size()))
-            detail::throw_invalid("Mlp::forward", "input.rows()", static_cast<double>(input.rows()),
-                                  "the input size " + std::to_string(input_size()));
-        const std::size_t layers = layer_count();
-        ws.activations.resize(layers + 1);
-        ws.activations[0] = input;
-        for (std::size_t l = 0; l < layers; ++l) {
-            Eigen::MatrixXd& z = ws.activations[l + 1];
-            z.noalias() = weight(theta.data(), l) * ws.activations[l];
-            z.colwise() += bias(theta.data(), l);
-            if (l + 1 < layers) detail::tanh_in_place(z, ws.scratch);
-        }
-        return ws.activations[layers];
+        return forward_impl<false>(theta, input, ws, "forward");
+    }
+
+    /// `forward` with every column computed on its own (coefficient-wise products, a fixed
+    /// summation order per output): a column's bits do not depend on the other columns of the
+    /// batch. Matrix products pick kernels by batch width, so `forward` may round a column
+    /// differently in batches of 1 and of 64; a rollout split over threads uses this instead, so
+    /// that it is the same for any number of threads. Slower than `forward` for wide batches.
+    const Eigen::MatrixXd& forward_each(const Eigen::Ref<const Eigen::VectorXd>& theta,
+                                        const Eigen::Ref<const Eigen::MatrixXd>& input, MlpWorkspace& ws) const {
+        return forward_impl<true>(theta, input, ws, "forward_each");
     }
 
     /// Adds ∂L/∂θ to `gradient` (size P) for the batch of the last `forward` in `ws`, given
@@ -191,6 +188,27 @@ private:
         if (theta.size() != static_cast<Eigen::Index>(parameter_count_))
             detail::throw_invalid(std::string("Mlp::") + who, "theta.size()", static_cast<double>(theta.size()),
                                   "the parameter count " + std::to_string(parameter_count_));
+    }
+
+    template <bool EachColumn>
+    const Eigen::MatrixXd& forward_impl(const Eigen::Ref<const Eigen::VectorXd>& theta,
+                                        const Eigen::Ref<const Eigen::MatrixXd>& input, MlpWorkspace& ws,
+                                        const char* who) const {
+        check_parameters(theta, who);
+        if (input.rows() != static_cast<Eigen::Index>(input_size()))
+            detail::throw_invalid(std::string("Mlp::") + who, "input.rows()", static_cast<double>(input.rows()),
+                                  "the input size " + std::to_string(input_size()));
+        const std::size_t layers = layer_count();
+        ws.activations.resize(layers + 1);
+        ws.activations[0] = input;
+        for (std::size_t l = 0; l < layers; ++l) {
+            Eigen::MatrixXd& z = ws.activations[l + 1];
+            if constexpr (EachColumn) z.noalias() = weight(theta.data(), l).lazyProduct(ws.activations[l]);
+            else z.noalias() = weight(theta.data(), l) * ws.activations[l];
+            z.colwise() += bias(theta.data(), l);
+            if (l + 1 < layers) detail::tanh_in_place(z, ws.scratch);
+        }
+        return ws.activations[layers];
     }
 
     void require_forward(const MlpWorkspace& ws, Eigen::Index batch, const char* who) const {

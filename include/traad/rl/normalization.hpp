@@ -21,6 +21,7 @@
 
 #include <cmath>
 #include <cstddef>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -124,23 +125,30 @@ private:
     Eigen::VectorXd inverse_std_;
 };
 
-/// Divides rewards by the running std of the discounted return (file comment).
+/// Divides rewards by the running std of the discounted return (file comment), one return per
+/// environment of a batch.
 class RewardScaler {
 public:
     static constexpr double variance_epsilon = 1e-8;
 
-    /// γ in [0, 1].
-    explicit RewardScaler(double gamma = 0.99) : gamma_(gamma) {
+    /// γ in [0, 1]; `environments` >= 1 discounted returns are kept (one per environment).
+    explicit RewardScaler(double gamma = 0.99, std::size_t environments = 1)
+        : gamma_(gamma), discounted_(environments, 0.0) {
         if (!(gamma >= 0.0 && gamma <= 1.0)) detail::throw_invalid("RewardScaler", "gamma", gamma, "a value in [0, 1]");
+        if (environments == 0) detail::throw_invalid("RewardScaler", "environments", 0.0, "at least 1");
     }
 
-    /// Feeds reward r of the running episode, then returns the factor 1/σ_R to scale r and ∂r/∂a
-    /// by; `episode_end` resets the discounted return after this reward.
-    double observe(double reward, bool episode_end) {
-        discounted_ = gamma_ * discounted_ + reward;
-        one_(0, 0) = discounted_;
+    /// Feeds reward r of environment `env`'s running episode, then returns the factor 1/σ_R to
+    /// scale r and ∂r/∂a by; `episode_end` resets that environment's return after this reward.
+    double observe(double reward, bool episode_end, std::size_t env = 0) {
+        if (env >= discounted_.size())
+            detail::throw_invalid("RewardScaler::observe", "env", static_cast<double>(env),
+                                  "an index below " + std::to_string(discounted_.size()));
+        double& r = discounted_[env];
+        r = gamma_ * r + reward;
+        one_(0, 0) = r;
         stats_.update(one_);
-        if (episode_end) discounted_ = 0.0;
+        if (episode_end) r = 0.0;
         return factor();
     }
 
@@ -149,7 +157,7 @@ public:
 
 private:
     double gamma_;
-    double discounted_ = 0.0;
+    std::vector<double> discounted_;
     RunningMeanStd stats_{1};
     Eigen::Matrix<double, 1, 1> one_;
 };

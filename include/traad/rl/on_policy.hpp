@@ -1,22 +1,31 @@
 #pragma once
 /// \file
 /// What PPO and TRPO share: the settings, the actor (`GaussianPolicy`) and critic (`Mlp`), the
-/// fixed-length rollout of any `Environment`, GAE, and the training batch with the perturbed
-/// samples of `SampleEnhancement`. One iteration of either algorithm is
+/// fixed-length rollout of B environments stepped in lockstep (`VectorEnv`), GAE, and the
+/// training batch with the perturbed samples of `SampleEnhancement`. One iteration of either
+/// algorithm is
 ///
-///     collect T steps with π_old  →  V(s), V(s') by the critic  →  GAE  →  batch of the T real
-///     samples (+ K perturbed ones per real one for Diff*)  →  the algorithm's update
+///     collect T steps of each of the B environments with π_old (the policy evaluated on the B
+///     observations of a step at once)  →  V(s), V(s') by the critic  →  GAE per environment  →
+///     batch of the T·B real samples (+ K perturbed ones per real one for Diff*)  →  the update
 ///
-/// Episodes. The first episode starts from `reset(derive_seed(seed, 0))`, the k-th from
-/// `derive_seed(seed, k)`; an episode that ends inside a rollout is followed at once by the next
-/// one, and a rollout continues the episode the previous one left running (fixed-length
-/// rollouts; the time limit bootstraps, advantage.hpp). The policy's draws and the perturbation
-/// offsets come from one `EnvRandom` seeded with `derive_seed(seed, 2⁶³)`, so a run is a
-/// function of its settings: bit-for-bit reproducible on one machine and build.
+/// Episodes. Environment b's k-th episode starts from `VectorEnv::episode_seed(b, k)` (seeded by
+/// the run's seed); an episode that ends inside a rollout is followed at once by the next one,
+/// and a rollout continues the episodes the previous one left running (fixed-length rollouts;
+/// the time limit bootstraps, advantage.hpp). Environment b's policy draws come from its own
+/// `EnvRandom` (derive_seed(seed, 2⁶³ + 1 + b)); the initial parameters, the perturbation
+/// offsets and the minibatch shuffles from one seeded with derive_seed(seed, 2⁶³). So a run is a
+/// function of its settings, bit-for-bit on one machine and build — and the same for any number
+/// of threads, each of which owns a slice of the environments for a whole rollout.
 ///
-/// Observations are optionally normalised (running statistics updated with every observation
-/// the environment returns, before it is normalised), rewards optionally scaled (with ∂r/∂a by
-/// the same factor), normalisation.hpp. Episode returns in the curve are always the raw ones.
+/// Sample layout. Rollout column b·T + t holds environment b's step t: each environment's
+/// trajectory is contiguous, so GAE runs over each one's T columns.
+///
+/// Observations are optionally normalised (statistics frozen during a rollout, then updated with
+/// every observation o' the rollout's steps returned, in sample order), rewards optionally scaled
+/// (the scaler sees the rollout's raw rewards environment by environment first; the rollout is
+/// then scaled by the updated factor, ∂r/∂a with it), normalisation.hpp. Episode returns in the
+/// curve are always the raw ones.
 
 #include <algorithm>
 #include <chrono>
@@ -24,6 +33,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <numbers>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -33,6 +43,7 @@
 #include "traad/core/errors.hpp"
 #include "traad/env/environment.hpp"
 #include "traad/env/random.hpp"
+#include "traad/env/vector_env.hpp"
 #include "traad/rl/advantage.hpp"
 #include "traad/rl/gaussian_policy.hpp"
 #include "traad/rl/mlp.hpp"
@@ -43,8 +54,10 @@ namespace traad {
 
 /// Settings shared by PPO and TRPO (defaults: CleanRL / SB3, REFERENCES.md).
 struct OnPolicySettings {
-    std::size_t total_steps = 1'000'000;        ///< environment steps of the whole run
-    std::size_t steps_per_update = 2048;        ///< T: rollout length per iteration
+    std::size_t total_steps = 1'024'000;        ///< environment steps of the whole run (all environments): 500 iterations
+    std::size_t steps_per_update = 2048;        ///< T: steps per environment per iteration
+    std::size_t environments = 1;               ///< B: environments stepped in lockstep (a VectorEnv)
+    std::size_t threads = 1;                    ///< threads stepping them (each owns a slice for a whole rollout)
     double gamma = 0.99;                        ///< discount γ
     double gae_lambda = 0.95;                   ///< GAE λ
     std::vector<std::size_t> hidden = {64, 64};  ///< hidden widths of the actor and of the critic
@@ -54,12 +67,21 @@ struct OnPolicySettings {
     std::uint64_t seed = 1;                     ///< the run's only seed
     SampleEnhancement enhancement{};            ///< DiffPPO / DiffTRPO when enabled
 
-    /// Throws InvalidArgument naming the field.
+    /// Samples of one iteration's rollout, T·B.
+    std::size_t rollout_samples() const noexcept { return steps_per_update * environments; }
+
+    /// Throws InvalidArgument naming the field; total_steps must be a multiple of T·B (the
+    /// learner runs whole iterations, and says so rather than rounding).
     void validate(const char* context) const {
         if (steps_per_update == 0) detail::throw_invalid(context, "steps_per_update", 0.0, "at least 1");
-        if (total_steps < steps_per_update)
+        if (environments == 0) detail::throw_invalid(context, "environments", 0.0, "at least 1");
+        if (threads == 0) detail::throw_invalid(context, "threads", 0.0, "at least 1");
+        const std::size_t per_iteration = rollout_samples();
+        if (total_steps < per_iteration || total_steps % per_iteration != 0)
             detail::throw_invalid(context, "total_steps", static_cast<double>(total_steps),
-                                  ">= steps_per_update = " + std::to_string(steps_per_update));
+                                  "a positive multiple of steps_per_update x environments = " +
+                                      std::to_string(per_iteration) + " (whole iterations; e.g. " +
+                                      std::to_string(std::max<std::size_t>(1, total_steps / per_iteration) * per_iteration) + ")");
         if (!(gamma >= 0.0 && gamma <= 1.0)) detail::throw_invalid(context, "gamma", gamma, "a value in [0, 1]");
         if (!(gae_lambda >= 0.0 && gae_lambda <= 1.0))
             detail::throw_invalid(context, "gae_lambda", gae_lambda, "a value in [0, 1]");
@@ -87,15 +109,15 @@ struct IterationStats {
     double steps_per_second = 0.0;     ///< wall-clock environment steps per second of the iteration
 };
 
-/// One fixed-length rollout plus the training batch built from it.
+/// One fixed-length rollout (column b·T + t: environment b's step t) plus the training batch.
 struct RolloutBuffer {
-    // The T real steps, as the policy saw them (normalised observations, scaled rewards).
-    Eigen::MatrixXd observations;       ///< o_t, O × T
-    Eigen::MatrixXd next_observations;  ///< o'_t, O × T
-    Eigen::MatrixXd actions;            ///< a_t as sampled (before the env's clip), 1 × T
+    // The T·B real steps, as the policy saw them (normalised observations, scaled rewards).
+    Eigen::MatrixXd observations;       ///< o_t, O × TB
+    Eigen::MatrixXd next_observations;  ///< o'_t, O × TB (for an episode's last step, its final observation)
+    Eigen::MatrixXd actions;            ///< a_t as sampled (before the env's clip), 1 × TB
     Eigen::VectorXd rewards;            ///< r_t
     Eigen::VectorXd reward_gradients;   ///< ∂r_t/∂a
-    Eigen::MatrixXd next_observation_gradients;  ///< ∂o'_t/∂a, O × T
+    Eigen::MatrixXd next_observation_gradients;  ///< ∂o'_t/∂a, O × TB
     Eigen::VectorXd state_gradient_norms;        ///< ‖∂q'_t/∂a‖₂
     std::vector<unsigned char> terminated;       ///< the step ended its episode by a collision
     std::vector<unsigned char> episode_end;      ///< terminated or truncated
@@ -103,7 +125,7 @@ struct RolloutBuffer {
     Eigen::VectorXd next_values;        ///< V(o'_t)
     Eigen::VectorXd advantages;         ///< A_t (GAE)
 
-    // The batch the update trains on: the T real samples first, then the perturbed ones.
+    // The batch the update trains on: the TB real samples first, then the perturbed ones.
     Eigen::MatrixXd batch_observations;  ///< O × M
     Eigen::MatrixXd batch_actions;       ///< 1 × M
     Eigen::VectorXd batch_log_probs;     ///< log π_old(a | o)
@@ -116,36 +138,41 @@ struct RolloutBuffer {
 template <Environment Env>
 class OnPolicyCore {
 public:
+    /// B = `settings.environments` copies of `prototype` (the prototype itself is not stepped).
     /// Throws InvalidArgument for bad settings or an environment without observations.
-    OnPolicyCore(Env& env, OnPolicySettings settings, const char* context)
-        : env_(env),
-          settings_(validated(std::move(settings), context)),
-          observation_size_(env.observation_size()),
-          normalizer_(observation_size_ == 0 ? 1 : observation_size_),
-          reward_scaler_(settings_.gamma),
+    OnPolicyCore(const Env& prototype, OnPolicySettings settings, const char* context)
+        : settings_(validated(std::move(settings), context)),
+          observation_size_(checked_observation_size(prototype, context)),
+          envs_(prototype, settings_.environments, settings_.seed, settings_.threads),
+          normalizer_(observation_size_),
+          reward_scaler_(settings_.gamma, settings_.environments),
           rng_(EnvRandom::derive_seed(settings_.seed, std::uint64_t{1} << 63)) {
-        if (observation_size_ == 0) detail::throw_invalid(context, "env.observation_size()", 0.0, "at least 1");
         policy_ = GaussianPolicy(Mlp(layer_sizes(1)));
         critic_ = Mlp(layer_sizes(1));
         policy_theta_ = policy_.initial_parameters(rng_, 0.01, settings_.initial_log_std);
         critic_theta_ = critic_.initial_parameters(rng_, std::numbers::sqrt2, 1.0);
+        const std::size_t count = settings_.environments;
+        for (std::size_t b = 0; b < count; ++b)
+            action_rngs_.emplace_back(EnvRandom::derive_seed(settings_.seed, (std::uint64_t{1} << 63) + 1 + b));
         const auto o = static_cast<Eigen::Index>(observation_size_);
-        const auto t = static_cast<Eigen::Index>(settings_.steps_per_update);
+        const auto m = static_cast<Eigen::Index>(settings_.rollout_samples());
         RolloutBuffer& b = buffer_;
-        b.observations.resize(o, t);
-        b.next_observations.resize(o, t);
-        b.actions.resize(1, t);
-        b.rewards.resize(t);
-        b.reward_gradients.resize(t);
-        b.next_observation_gradients.resize(o, t);
-        b.state_gradient_norms.resize(t);
-        b.terminated.assign(settings_.steps_per_update, 0);
-        b.episode_end.assign(settings_.steps_per_update, 0);
-        b.values.resize(t);
-        b.next_values.resize(t);
-        b.advantages.resize(t);
-        step_observation_.resize(o, 1);
-        step_action_.resize(1);
+        b.observations.resize(o, m);
+        b.next_observations.resize(o, m);
+        b.actions.resize(1, m);
+        b.rewards.resize(m);
+        b.reward_gradients.resize(m);
+        b.next_observation_gradients.resize(o, m);
+        b.state_gradient_norms.resize(m);
+        b.terminated.assign(settings_.rollout_samples(), 0);
+        b.episode_end.assign(settings_.rollout_samples(), 0);
+        b.values.resize(m);
+        b.next_values.resize(m);
+        b.advantages.resize(m);
+        raw_next_observations_.resize(o, m);
+        current_.resize(o, static_cast<Eigen::Index>(count));
+        part_ws_.resize(envs_.threads());
+        part_returns_.assign(envs_.threads(), {});
     }
 
     const OnPolicySettings& settings() const noexcept { return settings_; }
@@ -161,6 +188,10 @@ public:
     RolloutBuffer& buffer() noexcept { return buffer_; }
     EnvRandom& rng() noexcept { return rng_; }
     std::size_t env_steps() const noexcept { return env_steps_; }
+    /// T·B: the real samples of each iteration (the first columns of the batch).
+    std::size_t real_samples() const noexcept { return settings_.rollout_samples(); }
+    /// The B environments the learner steps.
+    const VectorEnv<Env>& environments() const noexcept { return envs_; }
 
     /// One iteration, timed: `collect`, then `update(stats)` (the algorithm's own step, which
     /// fills the update part of the stats). Returns the curve row.
@@ -173,7 +204,7 @@ public:
         stats.env_steps = env_steps_;
         update(stats);
         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        stats.steps_per_second = seconds > 0.0 ? static_cast<double>(settings_.steps_per_update) / seconds : 0.0;
+        stats.steps_per_second = seconds > 0.0 ? static_cast<double>(real_samples()) / seconds : 0.0;
         return stats;
     }
 
@@ -182,11 +213,19 @@ public:
     void collect(IterationStats& stats) {
         collect_rollout(stats);
         evaluate_critic();
-        generalized_advantages(buffer_.rewards, buffer_.values, buffer_.next_values, buffer_.terminated,
-                               buffer_.episode_end, settings_.gamma, settings_.gae_lambda, buffer_.advantages);
+        const auto t = static_cast<Eigen::Index>(settings_.steps_per_update);
+        const std::span<const unsigned char> terminated(buffer_.terminated), ends(buffer_.episode_end);
+        for (std::size_t e = 0; e < settings_.environments; ++e) {
+            const Eigen::Index first = static_cast<Eigen::Index>(e) * t;
+            const auto k = static_cast<std::size_t>(first);
+            const auto n = settings_.steps_per_update;
+            generalized_advantages(buffer_.rewards.segment(first, t), buffer_.values.segment(first, t),
+                                   buffer_.next_values.segment(first, t), terminated.subspan(k, n), ends.subspan(k, n),
+                                   settings_.gamma, settings_.gae_lambda, buffer_.advantages.segment(first, t));
+        }
         stats.explained_variance = explained_variance();
         build_batch();
-        stats.perturbed_samples = static_cast<std::size_t>(buffer_.batch_actions.cols()) - settings_.steps_per_update;
+        stats.perturbed_samples = static_cast<std::size_t>(buffer_.batch_actions.cols()) - real_samples();
     }
 
     /// ½ mean (V(o) − R)² and its gradient (added to `gradient`) over the batch columns
@@ -202,9 +241,21 @@ public:
     }
 
 private:
+    // The episodes that ended in one thread's slice during a rollout.
+    struct EpisodeSums {
+        double returns = 0.0;
+        double lengths = 0.0;
+        std::size_t count = 0;
+    };
+
     static OnPolicySettings validated(OnPolicySettings s, const char* context) {
         s.validate(context);
         return s;
+    }
+    static std::size_t checked_observation_size(const Env& env, const char* context) {
+        const std::size_t o = env.observation_size();
+        if (o == 0) detail::throw_invalid(context, "env.observation_size()", 0.0, "at least 1");
+        return o;
     }
 
     std::vector<std::size_t> layer_sizes(std::size_t outputs) const {
@@ -214,73 +265,84 @@ private:
         return sizes;
     }
 
-    // Normalises a raw observation (updating the statistics first when enabled) into `out`.
-    void observe(const std::vector<double>& raw, Eigen::Ref<Eigen::MatrixXd> out) {
-        const Eigen::Map<const Eigen::MatrixXd> o(raw.data(), static_cast<Eigen::Index>(raw.size()), 1);
-        if (static_cast<std::size_t>(raw.size()) != observation_size_)
-            detail::throw_invalid("OnPolicyCore", "observation.size()", static_cast<double>(raw.size()),
-                                  "env.observation_size() = " + std::to_string(observation_size_));
-        if (!settings_.normalize_observations) {
-            out = o;
-            return;
-        }
-        normalizer_.update(o);
-        normalizer_.normalize(o, out);
-    }
-
-    void start_episode() {
-        const StepResult& r = env_.reset(EnvRandom::derive_seed(settings_.seed, episodes_started_++));
-        observe(r.observation, step_observation_);
-        episode_return_ = 0.0;
-        episode_length_ = 0;
+    // õ of a raw observation (row `row` of a VectorEnv matrix) with the frozen statistics.
+    template <class Row, class Out>
+    void normalized(const Row& raw, Out&& out) const {
+        if (settings_.normalize_observations) normalizer_.normalize(raw.transpose(), out);
+        else out = raw.transpose();
     }
 
     void collect_rollout(IterationStats& stats) {
-        if (!env_.running()) start_episode();
-        RolloutBuffer& b = buffer_;
-        double return_sum = 0.0;
-        double length_sum = 0.0;
-        std::size_t episodes = 0;
-        for (std::size_t k = 0; k < settings_.steps_per_update; ++k) {
-            const auto t = static_cast<Eigen::Index>(k);
-            b.observations.col(t) = step_observation_.col(0);
-            policy_.sample(policy_theta_, step_observation_, step_ws_, rng_, step_action_);
-            b.actions(0, t) = step_action_(0);
-            const StepResult& r = env_.step(step_action_(0));
-            episode_return_ += r.reward;
-            ++episode_length_;
-            const bool end = r.terminated || r.truncated;
-            double scale = 1.0;
-            if (settings_.scale_rewards) scale = reward_scaler_.observe(r.reward, end);
-            b.rewards(t) = scale * r.reward;
-            b.reward_gradients(t) = scale * r.d_reward_d_action;
-            b.terminated[k] = r.terminated ? 1 : 0;
-            b.episode_end[k] = end ? 1 : 0;
-            double q_norm = 0.0;
-            for (std::size_t i = 0; i < r.d_state_d_action.size(); ++i)
-                q_norm += r.d_state_d_action.x[i] * r.d_state_d_action.x[i] + r.d_state_d_action.v[i] * r.d_state_d_action.v[i];
-            b.state_gradient_norms(t) = std::sqrt(q_norm);
-            const Eigen::Map<const Eigen::VectorXd> dobs(r.d_observation_d_action.data(),
-                                                         static_cast<Eigen::Index>(r.d_observation_d_action.size()));
-            observe(r.observation, b.next_observations.col(t));
-            if (settings_.normalize_observations)
-                normalizer_.scale_tangent(dobs, b.next_observation_gradients.col(t));
-            else
-                b.next_observation_gradients.col(t) = dobs;
-            ++env_steps_;
-            if (end) {
-                return_sum += episode_return_;
-                length_sum += static_cast<double>(episode_length_);
-                ++episodes;
-                start_episode();
-            } else {
-                step_observation_.col(0) = b.next_observations.col(t);
-            }
+        if (!envs_.running()) {
+            envs_.reset();
+            for (std::size_t e = 0; e < settings_.environments; ++e)
+                normalized(envs_.observations().row(static_cast<Eigen::Index>(e)), current_.col(static_cast<Eigen::Index>(e)));
         }
-        stats.episodes = episodes;
-        if (episodes > 0) {
-            stats.mean_return = return_sum / static_cast<double>(episodes);
-            stats.mean_length = length_sum / static_cast<double>(episodes);
+        RolloutBuffer& buf = buffer_;
+        const std::size_t steps = settings_.steps_per_update;
+        const double sigma = std::exp(policy_.log_std(policy_theta_)(0));
+        for (auto& sums : part_returns_) sums = {};
+
+        // The slice's actions: μ(õ) of its B_p observations in one pass (each column on its own,
+        // so the bits do not depend on the slicing), plus σ ξ per environment.
+        const auto actor = [&](std::size_t part, std::size_t first, std::size_t last, std::size_t,
+                               Eigen::Ref<Eigen::VectorXd> actions) {
+            const auto f = static_cast<Eigen::Index>(first);
+            const auto n = static_cast<Eigen::Index>(last - first);
+            const Eigen::MatrixXd& mu = policy_.mean_each(policy_theta_, current_.middleCols(f, n), part_ws_[part]);
+            for (Eigen::Index j = 0; j < n; ++j) actions(j) = mu(0, j) + sigma * action_rngs_[first + static_cast<std::size_t>(j)].normal();
+        };
+        const auto record = [&](std::size_t part, std::size_t e, std::size_t t) {
+            const auto row = static_cast<Eigen::Index>(e);
+            const auto k = static_cast<Eigen::Index>(e * steps + t);
+            const auto ku = static_cast<std::size_t>(k);
+            const bool end = envs_.episode_ended(e);
+            buf.observations.col(k) = current_.col(row);
+            buf.actions(0, k) = envs_.actions()(row);
+            buf.rewards(k) = envs_.rewards()(row);
+            buf.reward_gradients(k) = envs_.d_reward_d_action()(row);
+            buf.state_gradient_norms(k) = envs_.state_gradient_norms()(row);
+            buf.terminated[ku] = envs_.terminated()[e];
+            buf.episode_end[ku] = end ? 1 : 0;
+            const auto& next = end ? envs_.final_observations() : envs_.observations();
+            raw_next_observations_.col(k) = next.row(row).transpose();
+            normalized(next.row(row), buf.next_observations.col(k));
+            if (settings_.normalize_observations)
+                normalizer_.scale_tangent(envs_.d_observation_d_action().row(row).transpose(),
+                                          buf.next_observation_gradients.col(k));
+            else
+                buf.next_observation_gradients.col(k) = envs_.d_observation_d_action().row(row).transpose();
+            if (end) {
+                EpisodeSums& sums = part_returns_[part];
+                sums.returns += envs_.finished_return(e);
+                sums.lengths += static_cast<double>(envs_.finished_length(e));
+                ++sums.count;
+                normalized(envs_.observations().row(row), current_.col(row));
+            } else {
+                current_.col(row) = buf.next_observations.col(k);
+            }
+        };
+        envs_.run_segment(steps, actor, record);
+        env_steps_ += real_samples();
+
+        if (settings_.normalize_observations) normalizer_.update(raw_next_observations_);
+        if (settings_.scale_rewards) {
+            for (std::size_t k = 0; k < real_samples(); ++k)
+                reward_scaler_.observe(buf.rewards(static_cast<Eigen::Index>(k)), buf.episode_end[k] != 0, k / steps);
+            const double scale = reward_scaler_.factor();
+            buf.rewards *= scale;
+            buf.reward_gradients *= scale;
+        }
+        EpisodeSums total;
+        for (const auto& sums : part_returns_) {
+            total.returns += sums.returns;
+            total.lengths += sums.lengths;
+            total.count += sums.count;
+        }
+        stats.episodes = total.count;
+        if (total.count > 0) {
+            stats.mean_return = total.returns / static_cast<double>(total.count);
+            stats.mean_length = total.lengths / static_cast<double>(total.count);
         }
     }
 
@@ -297,20 +359,23 @@ private:
         return 1.0 - (residual - residual.mean()).square().mean() / var_returns;
     }
 
-    // The T real samples, then SampleEnhancement's perturbed ones (sample_enhancement.hpp).
+    // The TB real samples, then SampleEnhancement's perturbed ones (sample_enhancement.hpp).
     void build_batch() {
         RolloutBuffer& b = buffer_;
         const SampleEnhancement& e = settings_.enhancement;
-        const auto t_real = static_cast<Eigen::Index>(settings_.steps_per_update);
-        // Which real samples get perturbed twins, and their offsets (drawn in sample order).
+        const ActionBounds bounds = envs_.action_bounds();
+        const auto t_real = static_cast<Eigen::Index>(real_samples());
+        // Which real samples get perturbed twins, and their offsets (drawn in sample order),
+        // each kept inside the action bounds.
         offsets_.clear();
         sources_.clear();
         if (e.enabled) {
             for (Eigen::Index t = 0; t < t_real; ++t) {
                 const double eps_max = e.max_offset(b.state_gradient_norms(t));
                 if (!(eps_max > 0.0)) continue;
+                const double a = b.actions(0, t);
                 for (std::size_t k = 0; k < e.samples_per_experience; ++k) {
-                    offsets_.push_back(e.offset(eps_max, b.reward_gradients(t), rng_.uniform()));
+                    offsets_.push_back(e.offset(eps_max, bounds.low - a, bounds.high - a, b.reward_gradients(t), rng_.uniform()));
                     sources_.push_back(t);
                 }
             }
@@ -353,28 +418,27 @@ private:
         b.critic_samples = static_cast<std::size_t>(e.enabled && e.train_critic ? m : t_real);
     }
 
-    Env& env_;
     OnPolicySettings settings_;
     std::size_t observation_size_;
+    VectorEnv<Env> envs_;
     ObservationNormalizer normalizer_;
     RewardScaler reward_scaler_;
     EnvRandom rng_;
+    std::vector<EnvRandom> action_rngs_;  // environment b's policy draws
     GaussianPolicy policy_;
     Mlp critic_;
     Eigen::VectorXd policy_theta_;
     Eigen::VectorXd critic_theta_;
     RolloutBuffer buffer_;
 
-    std::uint64_t episodes_started_ = 0;
-    double episode_return_ = 0.0;
-    std::size_t episode_length_ = 0;
     std::size_t env_steps_ = 0;
     std::size_t iterations_ = 0;
 
-    Eigen::MatrixXd step_observation_;  // the current (normalised) observation, O × 1
-    Eigen::VectorXd step_action_;
-    MlpWorkspace step_ws_;     // batch of 1: sampling
-    MlpWorkspace rollout_ws_;  // batches of T and of the perturbed samples
+    Eigen::MatrixXd current_;                 // õ each environment's next action acts on, O × B
+    Eigen::MatrixXd raw_next_observations_;   // o' of the rollout, raw, O × TB (normaliser update)
+    std::vector<MlpWorkspace> part_ws_;       // one per thread: the policy on its slice
+    std::vector<EpisodeSums> part_returns_;   // one per thread
+    MlpWorkspace rollout_ws_;  // batches of TB and of the perturbed samples
     std::vector<double> offsets_;
     std::vector<Eigen::Index> sources_;
     Eigen::MatrixXd perturbed_next_;
@@ -388,7 +452,7 @@ template <class Learner, class Callback>
 std::vector<IterationStats> train(Learner& learner, Callback&& on_iteration) {
     std::vector<IterationStats> curve;
     const OnPolicySettings& s = learner.settings().common;
-    while (learner.core().env_steps() + s.steps_per_update <= s.total_steps) {
+    while (learner.core().env_steps() + s.rollout_samples() <= s.total_steps) {
         curve.push_back(learner.iterate());
         on_iteration(curve.back());
     }

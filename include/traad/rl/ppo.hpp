@@ -60,12 +60,12 @@ struct PpoSettings {
     }
 };
 
-/// PPO / DiffPPO on an `Environment` (file comment). The environment is borrowed and must
-/// outlive the learner.
+/// PPO / DiffPPO on an `Environment` (file comment). The environment given is the prototype of the
+/// `settings.common.environments` copies the learner steps (it is not stepped itself).
 template <Environment Env>
 class Ppo {
 public:
-    explicit Ppo(Env& env, PpoSettings settings = {})
+    explicit Ppo(const Env& env, PpoSettings settings = {})
         : settings_(validated(std::move(settings))),
           core_(env, settings_.common, "PpoSettings"),
           policy_optimizer_(static_cast<std::size_t>(core_.policy_parameters().size()), adam_settings()),
@@ -77,7 +77,7 @@ public:
     IterationStats iterate() {
         return core_.iterate([this](IterationStats& stats) {
             if (settings_.anneal_learning_rate) {
-                const double progress = static_cast<double>(core_.env_steps() - settings_.common.steps_per_update) /
+                const double progress = static_cast<double>(core_.env_steps() - core_.real_samples()) /
                                         static_cast<double>(settings_.common.total_steps);
                 const double lr = std::max(1e-12, settings_.learning_rate * (1.0 - progress));
                 policy_optimizer_.set_learning_rate(lr);

@@ -1,11 +1,13 @@
 #pragma once
 /// \file
 /// Reporting a training run: `ProgressReporter` prints one line per iteration (iteration,
-/// environment steps, mean return, KL, clip fraction, steps/s) and, when the stream is a
+/// environment steps, mean return — "—" when no episode ended in it —, KL, clip fraction,
+/// steps/s, and the estimated time left from the time since it was constructed) and, when the stream is a
 /// terminal, redraws a progress bar in place instead; `write_curve_csv` writes the learning
 /// curve with one row per iteration and every `IterationStats` field.
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
@@ -35,10 +37,19 @@ public:
     static bool stdout_is_terminal() { return ::isatty(STDOUT_FILENO) == 1; }
 
     void operator()(const IterationStats& s) {
-        char line[256];
-        std::snprintf(line, sizeof line, "%s it %4zu  steps %9zu  return %10.3f  kl %8.5f  clip %5.3f  %8.0f steps/s",
-                      label_.c_str(), s.iteration, s.env_steps, s.mean_return, s.approx_kl, s.clip_fraction,
-                      s.steps_per_second);
+        // ETA: the time since construction, extrapolated linearly in environment steps.
+        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+        const double left = s.env_steps > 0 && total_ > s.env_steps
+                                ? elapsed * static_cast<double>(total_ - s.env_steps) / static_cast<double>(s.env_steps)
+                                : 0.0;
+        char ret[32];
+        if (std::isfinite(s.mean_return)) std::snprintf(ret, sizeof ret, "%10.3f", s.mean_return);
+        else std::snprintf(ret, sizeof ret, "%10s", "\u2014");  // no episode ended in this iteration
+        char line[320];
+        std::snprintf(line, sizeof line,
+                      "%s it %4zu  steps %9zu  return %s  kl %8.5f  clip %5.3f  %8.0f steps/s  ETA %5.0f s",
+                      label_.c_str(), s.iteration, s.env_steps, ret, s.approx_kl, s.clip_fraction, s.steps_per_second,
+                      left);
         if (!interactive_) {
             out_ << line << '\n';
             return;
@@ -56,6 +67,7 @@ private:
     std::string label_;
     std::size_t total_;
     bool interactive_;
+    std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();  // construction: the run's start
 };
 
 /// The CSV header of `write_curve_csv`.

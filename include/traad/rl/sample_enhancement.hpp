@@ -26,6 +26,9 @@
 ///    the real one — only the step the gradients describe changes. `Advantage::OneStepTd`
 ///    uses the perturbed step alone, Ã_t = r̃ + γ (1 − term_t) V(õ') − V(s_t) (lower variance,
 ///    more bias from the critic).
+/// 5. **ã stays inside the action bounds**: ε is drawn from the part of [−ε_max, ε_max] that keeps
+///    a + ε in [low, high] (the environment would clip a larger ã, and the Taylor copy would then
+///    describe a step that cannot happen).
 /// 4. **Log-probabilities are recomputed for ã** under the policy that collected the rollout
 ///    (π_old(ã|s), the denominator of PPO's ratio and TRPO's surrogate); the perturbed sample's
 ///    state is the real s. The critic learns from real samples only by default
@@ -34,6 +37,7 @@
 /// K = `samples_per_experience` (default 1: each real sample gets one perturbed twin). The
 /// draws come from the trainer's seeded generator, so Diff runs are reproducible.
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 
@@ -66,11 +70,16 @@ struct SampleEnhancement {
         return state_gradient_norm > 0.0 ? delta / state_gradient_norm : 0.0;
     }
 
-    /// ε from a uniform draw u in [0, 1) (file comment, choice 2).
-    double offset(double max_offset_value, double reward_gradient, double u) const {
+    /// ε from a uniform draw u in [0, 1) (file comment, choice 2), kept inside [lo, hi] — the
+    /// offsets that leave ã = a + ε inside the action bounds (lo = low − a <= 0 <= hi = high − a):
+    /// uniform over [max(−ε_max, lo), min(ε_max, hi)], or along ∂r/∂a over [0, min(ε_max, hi)]
+    /// (or [max(−ε_max, lo), 0] when ∂r/∂a < 0).
+    double offset(double max_offset_value, double lo, double hi, double reward_gradient, double u) const {
+        const double from = std::max(-max_offset_value, std::min(lo, 0.0));
+        const double to = std::min(max_offset_value, std::max(hi, 0.0));
         if (direction == Direction::AlongRewardGradient && reward_gradient != 0.0)
-            return std::copysign(u * max_offset_value, reward_gradient);
-        return (2.0 * u - 1.0) * max_offset_value;
+            return reward_gradient > 0.0 ? u * to : u * from;
+        return from + u * (to - from);
     }
 };
 

@@ -80,12 +80,12 @@ void conjugate_gradient(Apply&& apply, const Eigen::Ref<const Eigen::VectorXd>& 
     }
 }
 
-/// TRPO / DiffTRPO on an `Environment` (file comment). The environment is borrowed and must
-/// outlive the learner.
+/// TRPO / DiffTRPO on an `Environment` (file comment). The environment given is the prototype of the
+/// `settings.common.environments` copies the learner steps (it is not stepped itself).
 template <Environment Env>
 class Trpo {
 public:
-    explicit Trpo(Env& env, TrpoSettings settings = {})
+    explicit Trpo(const Env& env, TrpoSettings settings = {})
         : settings_(validated(std::move(settings))),
           core_(env, settings_.common, "TrpoSettings"),
           critic_optimizer_(static_cast<std::size_t>(core_.critic_parameters().size()),
@@ -125,7 +125,7 @@ private:
         const RolloutBuffer& b = core_.buffer();
         const GaussianPolicy& policy = core_.policy();
         const auto m = b.batch_actions.cols();
-        const auto t_real = static_cast<Eigen::Index>(settings_.common.steps_per_update);
+        const auto t_real = static_cast<Eigen::Index>(core_.real_samples());
         advantages_ = b.batch_advantages;
         if (settings_.normalize_advantages && m > 1) {
             const double mean = advantages_.mean();
