@@ -1,7 +1,7 @@
 # traad — thin front door over CMake + Ninja.
 #
 #   make demo            deps, Release build, run the ring_waves example from the repo root (-> out/),
-#                        then about a minute of DiffPPO on the ring (speed spread before and after)
+#                        then the committed trained ring policy against IDM only (spread, fuel)
 #   make test            deps, Release (-O2, assertions on) build of everything, ctest
 #   make test-sanitize   deps, Debug -O1 build with ASan + UBSan, ctest
 #   make test-sumo       deps + SUMO 1.15, Release build, the SUMO agreement tests (ctest -L sumo)
@@ -34,8 +34,9 @@ CMAKE_ARGS     ?=
 CTEST_ARGS     ?=
 DEMO           ?= ring_waves
 DEMO_ARGS      ?=
-# After the demo: under a minute of DiffPPO on the ring, ungated (examples/figure_eight_rl.cpp, README.md).
-DEMO_RL_ARGS   ?= --env ring --reward desired --target 5 --algo ppo --delta 0.1 --steps 102400 --out out/demo_rl
+# After the demo: the committed PPO policy on three held-out ring episodes, and the command that trained it.
+DEMO_POLICY    ?= ring_ppo
+DEMO_POLICY_TRAIN ?= figure_eight_rl --env ring --reward desired_eq --gate 0 --algo ppo --preset flow --log-std -1 --steps 2400000 --eval-every 4 --seed 1
 # Where reproduce-distill finds the phase-1 sweep (reproduce-rl's out/rl).
 RL_DIR         ?= out/rl
 
@@ -56,12 +57,13 @@ build: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS)
 
 demo: configure
-	$(CMAKE) --build $(BUILD) -j $(JOBS) --target $(DEMO) figure_eight_rl
+	$(CMAKE) --build $(BUILD) -j $(JOBS) --target $(DEMO) traad-evaluate
 	mkdir -p out
 	$(abspath $(BUILD))/examples/$(DEMO) $(DEMO_ARGS)
 	@if [ -f examples/plot_$(DEMO).py ]; then /usr/bin/python3 examples/plot_$(DEMO).py; fi
-	@echo "DiffPPO on the ring: one trained vehicle among 21 IDM humans"
-	$(abspath $(BUILD))/examples/figure_eight_rl $(DEMO_RL_ARGS)
+	@echo "A trained vehicle damping the wave: $(DEMO_POLICY) (trained by: $(DEMO_POLICY_TRAIN))"
+	$(abspath $(BUILD))/tools/traad-evaluate --policy examples/policies/$(DEMO_POLICY).policy.txt \
+	  $$(cat examples/policies/$(DEMO_POLICY).args) --name $(DEMO_POLICY) --episodes 3 | /usr/bin/python3 examples/show_evaluation.py
 
 test: build
 	$(CTEST) --test-dir $(BUILD) --output-on-failure -j $(JOBS) $(CTEST_ARGS)

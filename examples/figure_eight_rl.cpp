@@ -7,12 +7,13 @@
 //                   [--gate T] [--reward flow|desired|desired_eq|combined|no_velocity|no_fuel|no_jerk] [--target V] [--normalize]
 //                   [--gamma G] [--lambda L] [--preset flow] [--envs B] [--threads P] [--rollout T]
 //                   [--hidden 32,32,32] [--epochs E] [--minibatch M] [--lr X] [--entropy C]
-//                   [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed]
+//                   [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed] [--scale-rewards]
 //
 // --envs B steps B environments in lockstep (VectorEnv) on --threads P threads, --rollout T steps
 // each per iteration (T·B samples); --preset flow is FLOW's example trainers' setting: 20 rollouts
-// of one whole episode per iteration (B = 20, T = the horizon), γ = 0.999, λ = 0.97, hidden
-// [32, 32, 32], minibatch 4096 (flags after it override it). --eval-every K evaluates the mean
+// of one whole episode per iteration (B = 20, T = the horizon), γ = 0.999, hidden [32, 32, 32],
+// minibatch 4096, rewards scaled, and λ = 1 (Monte Carlo advantages; FLOW's λ = 0.97 lets the
+// ring's policy collapse here, docs/reproduction.md) — flags after it override it. --eval-every K evaluates the mean
 // action every K iterations on --eval-episodes held-out episodes and keeps the best policy by
 // mean return as .best.policy.txt beside the last one (.policy.txt); the final evaluation
 // (.eval.csv) then uses the best one. --uphill draws DiffPPO/DiffTRPO's offsets along ∂r/∂a.
@@ -28,7 +29,8 @@
 // metrics, env/episode_metrics.hpp, averaged over 3 evaluation episodes whose seeds no training
 // episode used). `--env ring` runs the same on FLOW's "stabilizing the ring".
 // examples/figure_eight_rl.py runs the whole sweep of docs/reproduction.md and plots it.
-// `--smoke` trains for 4096 steps with short episodes (the CTest smoke test).
+// `--smoke` trains two iterations of 1024 steps per environment with short episodes (the CTest
+// smoke test).
 
 #include <cmath>
 #include <cstdio>
@@ -59,7 +61,7 @@ struct Options {
     std::string algo = "ppo";
     double delta = 0.0;  // 0: plain PPO / TRPO
     std::uint64_t seed = 1;
-    std::size_t steps = 200'000;
+    std::size_t steps = 204'800;  // 100 iterations of 2048 steps
     std::filesystem::path out = "out/rl";
     double gate = std::nan("");  // gating threshold, m/s² (NaN: no gating)
     std::string reward = "flow";  // flow | desired | combined | no_velocity | no_fuel | no_jerk
@@ -82,6 +84,7 @@ struct Options {
     std::size_t eval_episodes = 4;
     bool uphill = false;
     bool preset_flow = false;
+    bool scale_rewards = false;  // rewards divided by the std of the discounted return (normalization.hpp)
     bool safe_speed = false;  // FLOW's safety layer: the command capped at the safe speed behind the leader
 };
 
@@ -102,7 +105,7 @@ std::vector<std::size_t> parse_widths(const std::string& text) {
               << "                       [--steps N] [--out DIR] [--gate T] [--normalize] [--gamma G] [--lambda L]\n"
               << "                       [--log-std S] [--preset flow] [--envs B] [--threads P] [--rollout T]\n"
               << "                       [--hidden W1,W2,..] [--epochs E] [--minibatch M] [--lr X] [--entropy C]\n"
-              << "                       [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed]\n"
+              << "                       [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed] [--scale-rewards]\n"
               << "                       [--reward flow|desired|desired_eq|combined|no_velocity|no_fuel|no_jerk] [--target V] [--quiet] [--smoke]\n";
     std::exit(2);
 }
@@ -134,10 +137,13 @@ Options parse(int argc, char** argv) {
             else if (arg == "--preset") {
                 if (value() != "flow") usage("--preset must be flow");
                 o.preset_flow = true;
+                o.gamma = 0.999;
+                o.lambda = 1.0;  // as tuned: with λ = 0.97 or 0.995 the ring's policy collapses (docs/reproduction.md)
                 o.envs = 20;
                 o.rollout = 0;  // the horizon, set once the environment is known
                 o.hidden = {32, 32, 32};
                 o.minibatch = 4096;
+                o.scale_rewards = true;  // returns of O(1000) over 3000-step episodes: the critic fits scaled ones
             }
             else if (arg == "--envs") o.envs = std::stoull(value());
             else if (arg == "--threads") o.threads = std::stoull(value());
@@ -151,6 +157,7 @@ Options parse(int argc, char** argv) {
             else if (arg == "--eval-episodes") o.eval_episodes = std::stoull(value());
             else if (arg == "--uphill") o.uphill = true;
             else if (arg == "--safe-speed") o.safe_speed = true;
+            else if (arg == "--scale-rewards") o.scale_rewards = true;
             else usage("unknown argument " + std::string(arg));
         } catch (const std::logic_error&) {
             usage("bad number after " + std::string(arg));
@@ -276,6 +283,7 @@ int run(const Options& o, const Scenario& scenario, std::size_t horizon, const R
     if (o.uphill) common.enhancement.direction = traad::SampleEnhancement::Direction::AlongRewardGradient;
     common.seed = o.seed;
     common.normalize_observations = o.normalize;
+    common.scale_rewards = o.scale_rewards;
     common.gamma = o.gamma;
     common.gae_lambda = o.lambda;
     common.initial_log_std = o.log_std;

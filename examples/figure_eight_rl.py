@@ -21,7 +21,7 @@ from concurrent.futures import ThreadPoolExecutor
 from generated_section import replace_generated
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-STEPS = 150_000
+STEPS = 153_600  # 75 iterations of 2048 steps (the learner runs whole iterations)
 # Per environment, with the paper's gating on both (the IDM expert's command wins whenever it
 # brakes): the figure-eight with FLOW's reward; the ring with FLOW's desired_velocity at 5 m/s
 # (about the uniform flow's speed) — FLOW's own ring reward makes the controlled vehicle stop
