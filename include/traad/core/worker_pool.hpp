@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// `detail::WorkerPool`: one task split into P parts, part 0 on the calling thread and parts
-/// 1 … P − 1 on persistent workers started once (EnvBatch, VectorEnv). A call hands the task to
+/// 1 … P − 1 on persistent workers started once (VectorEnv). A call hands the task to
 /// the workers through one condition variable and waits for all parts; an exception thrown by a
 /// part is rethrown after every part has finished (the first by part index).
 

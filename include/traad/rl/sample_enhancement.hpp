@@ -6,7 +6,7 @@
 ///     ã = a + ε,   r̃ = r + ε ∂r/∂a,   õ' = o' + ε ∂o'/∂a,   |ε| ‖∂q'/∂a‖ ≤ δ
 ///
 /// — first-order Taylor copies of the step, exact to O(ε²) because the environment's
-/// gradients are exact. The paper leaves four choices open; ours, each an option:
+/// gradients are exact. The paper leaves these choices open; ours, each an option:
 ///
 /// 1. **The bound δ is on the traffic state** q' = [x' v'] (the paper's s'), so
 ///    ε_max = δ / ‖∂q'/∂a‖₂ in m/s² (on the figure-eight ‖∂q'/∂a‖ = dt while the action acts,
