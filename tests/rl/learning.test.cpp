@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <utility>
 #include <vector>
 
 #include "support/rl_tasks.hpp"
@@ -93,6 +94,8 @@ TEST_CASE("a run is a function of its seed") {
 }
 
 TEST_CASE("a batched run is the same for any number of threads") {
+    // Four environments split over the threads for the rollouts; minibatches of 250 samples cut
+    // into gradient pieces of 64 (four, the last of 58) shared among the threads for the update.
     const auto run = [](std::size_t threads) {
         auto env = traad::test::make_target_speed_env();
         traad::PpoSettings s;
@@ -103,6 +106,8 @@ TEST_CASE("a batched run is the same for any number of threads") {
         s.common.total_steps = 3000;
         s.common.normalize_observations = true;
         s.common.scale_rewards = true;
+        s.minibatch_size = 250;
+        s.gradient_chunk = 64;
         traad::Ppo ppo(env, s);
         const auto curve = traad::train(ppo);
         CHECK(curve.size() == 3);
@@ -112,6 +117,28 @@ TEST_CASE("a batched run is the same for any number of threads") {
     const auto one = run(1);
     CHECK(run(2) == one);  // bit for bit
     CHECK(run(3) == one);
+}
+
+TEST_CASE("a minibatch's gradient in pieces equals the gradient in one pass to rounding") {
+    const auto run = [](std::size_t chunk) {
+        auto env = traad::test::make_target_speed_env();
+        traad::PpoSettings s;
+        s.common = common(false, 0.1);
+        s.common.total_steps = 1000;
+        s.epochs = 1;
+        s.minibatch_size = 500;
+        s.gradient_chunk = chunk;
+        traad::Ppo ppo(env, s);
+        traad::train(ppo);
+        return std::pair{ppo.policy_parameters(), ppo.critic_parameters()};
+    };
+    const auto whole = run(500);
+    for (std::size_t chunk : {1u, 64u, 333u}) {
+        CAPTURE(chunk);
+        const auto pieces = run(chunk);
+        CHECK((pieces.first - whole.first).cwiseAbs().maxCoeff() < 1e-12);  // two Adam steps from the same start
+        CHECK((pieces.second - whole.second).cwiseAbs().maxCoeff() < 1e-12);
+    }
 }
 
 TEST_CASE("learners reject bad settings before touching the environment") {

@@ -18,6 +18,12 @@
 /// variance; the value loss is not clipped (SB3's default). Actor and critic are separate
 /// networks under one gradient-norm clip, as in CleanRL; Adam is elementwise, so its two
 /// instances (one per network, stepped together) are CleanRL's one optimiser over [θ_π, θ_v].
+///
+/// Parallel minibatches. A minibatch's gradient is the sum of the gradients of its pieces of
+/// `gradient_chunk` consecutive samples, each computed on its own (forward and backward passes of
+/// both networks) and added in piece order; with `common.threads` = P > 1 the pieces are shared
+/// among P threads. The pieces do not depend on P, so neither does any bit of a run; a minibatch
+/// no wider than one piece is computed exactly as in one pass.
 
 #include <algorithm>
 #include <cmath>
@@ -28,6 +34,7 @@
 #include <Eigen/Core>
 
 #include "traad/core/errors.hpp"
+#include "traad/core/worker_pool.hpp"
 #include "traad/env/environment.hpp"
 #include "traad/rl/adam.hpp"
 #include "traad/rl/on_policy.hpp"
@@ -46,12 +53,14 @@ struct PpoSettings {
     double value_coefficient = 0.5;        ///< c_V
     double entropy_coefficient = 0.0;      ///< c_H
     bool normalize_advantages = true;      ///< per minibatch
+    std::size_t gradient_chunk = 1024;     ///< samples per independently computed piece of a minibatch's gradient
 
     void validate() const {
         constexpr const char* ctx = "PpoSettings";
         common.validate(ctx);
         if (epochs == 0) detail::throw_invalid(ctx, "epochs", 0.0, "at least 1");
         if (minibatch_size == 0) detail::throw_invalid(ctx, "minibatch_size", 0.0, "at least 1");
+        if (gradient_chunk == 0) detail::throw_invalid(ctx, "gradient_chunk", 0.0, "at least 1");
         detail::require_positive(ctx, "clip", clip);
         detail::require_positive(ctx, "learning_rate", learning_rate);
         detail::require_positive(ctx, "max_grad_norm", max_grad_norm);
@@ -69,8 +78,10 @@ public:
         : settings_(validated(std::move(settings))),
           core_(env, settings_.common, "PpoSettings"),
           policy_optimizer_(static_cast<std::size_t>(core_.policy_parameters().size()), adam_settings()),
-          critic_optimizer_(static_cast<std::size_t>(core_.critic_parameters().size()), adam_settings()) {
+          critic_optimizer_(static_cast<std::size_t>(core_.critic_parameters().size()), adam_settings()),
+          pool_(settings_.common.threads) {
         gradient_.resize(core_.policy_parameters().size() + core_.critic_parameters().size());
+        parts_.resize(pool_.parts(), Part{core_.policy(), {}, {}, {}, {}});
     }
 
     /// One iteration: rollout, GAE, epochs of minibatch updates. Returns its curve row.
@@ -117,11 +128,6 @@ private:
             for (std::size_t begin = 0; begin < m; begin += settings_.minibatch_size) {
                 const std::size_t n = std::min(settings_.minibatch_size, m - begin);
                 gather(b, begin, n);
-                gradient_.setZero();
-
-                // Policy: clipped surrogate.
-                log_prob_.resize(static_cast<Eigen::Index>(n));
-                policy.log_prob(core_.policy_parameters(), mb_observations_, mb_actions_, policy_ws_, log_prob_);
                 double mean_a = mb_advantages_.mean();
                 double std_a = std::sqrt((mb_advantages_.array() - mean_a).square().mean());
                 if (!settings_.normalize_advantages || n < 2) {
@@ -130,37 +136,24 @@ private:
                 } else {
                     std_a += 1e-8;
                 }
-                weights_.resize(static_cast<Eigen::Index>(n));
+                const bool last_epoch = epoch + 1 == settings_.epochs;
+                minibatch_gradient(n, mean_a, std_a, last_epoch);
                 double surrogate = 0.0;
-                for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(n); ++j) {
-                    const double adv = (mb_advantages_(j) - mean_a) / std_a;
-                    const double ratio = std::exp(log_prob_(j) - mb_log_probs_(j));
-                    const double lo = 1.0 - settings_.clip;
-                    const double hi = 1.0 + settings_.clip;
-                    const double clipped_ratio = std::clamp(ratio, lo, hi);
-                    const bool active = ratio * adv > clipped_ratio * adv;  // the clipped term is the min
-                    surrogate += std::min(ratio * adv, clipped_ratio * adv);
-                    // ∂(−min)/∂log π = −ρ Â where the unclipped term is selected, else 0.
-                    weights_(j) = active ? 0.0 : -ratio * adv / static_cast<double>(n);
-                    if (epoch + 1 == settings_.epochs) {
-                        clipped += (ratio < lo || ratio > hi) ? 1.0 : 0.0;
-                        ratios += 1.0;
+                gradient_.setZero();
+                for (const Chunk& c : chunks_) {
+                    gradient_ += c.gradient;
+                    surrogate += c.surrogate;
+                    if (last_epoch) {
+                        clipped += c.clipped;
+                        ratios += static_cast<double>(c.size);
                     }
                 }
-                policy.backward_log_prob(core_.policy_parameters(), mb_actions_, weights_, policy_ws_, gradient_.head(p));
                 // Entropy bonus: ∂(−c_H H)/∂log σ_k = −c_H.
                 gradient_.segment(p - static_cast<Eigen::Index>(policy.action_size()),
                                   static_cast<Eigen::Index>(policy.action_size()))
                     .array() -= settings_.entropy_coefficient;
                 stats.policy_loss = -surrogate / static_cast<double>(n);
-
-                // Critic on the minibatch's critic samples (the real ones unless train_critic).
-                const Eigen::Index critic_n = critic_count_;
-                if (critic_n > 0) {
-                    stats.value_loss = core_.value_loss(core_.critic_parameters(), mb_observations_.leftCols(critic_n),
-                                                        mb_returns_.head(critic_n), critic_ws_, gradient_.tail(v));
-                    gradient_.tail(v) *= settings_.value_coefficient;
-                }
+                if (critic_count_ > 0) stats.value_loss = value_loss_sum_ / static_cast<double>(critic_count_);
 
                 clip_gradient_norm(gradient_, settings_.max_grad_norm);  // over [θ_π, θ_v] together
                 policy_optimizer_.step(core_.policy_parameters(), gradient_.head(p));
@@ -174,6 +167,85 @@ private:
         stats.approx_kl = ((log_ratio.exp() - 1.0) - log_ratio).mean();
         stats.clip_fraction = ratios > 0.0 ? clipped / ratios : 0.0;
         stats.entropy = policy.entropy(core_.policy_parameters());
+    }
+
+    // One piece of a minibatch: its gradient [∂L/∂θ_π, c_V ∂L_V/∂θ_v] and its sums.
+    struct Chunk {
+        std::size_t first = 0, size = 0, critic_size = 0;
+        Eigen::VectorXd gradient;
+        double surrogate = 0.0;   // Σ min(ρ Â, clip(ρ) Â)
+        double clipped = 0.0;     // ratios outside 1 ± clip
+        double value_loss = 0.0;  // ½ Σ (V − R)² over its critic samples
+    };
+    // A thread's own policy object (it keeps backward scratch) and workspaces.
+    struct Part {
+        GaussianPolicy policy;
+        MlpWorkspace policy_ws, critic_ws;
+        Eigen::VectorXd log_prob, weights;
+    };
+
+    // Fills chunks_ with the minibatch's pieces (class comment), computed on the pool.
+    void minibatch_gradient(std::size_t n, double mean_a, double std_a, bool last_epoch) {
+        const std::size_t width = settings_.gradient_chunk;
+        const std::size_t count = (n + width - 1) / width;
+        const auto p = core_.policy_parameters().size();
+        const auto v = core_.critic_parameters().size();
+        chunks_.resize(std::max(chunks_.size(), count));
+        chunks_.resize(count);
+        for (std::size_t k = 0; k < count; ++k) {
+            Chunk& c = chunks_[k];
+            c.first = k * width;
+            c.size = std::min(width, n - c.first);
+            const auto critic_end = static_cast<std::size_t>(critic_count_);
+            c.critic_size = critic_end > c.first ? std::min(c.size, critic_end - c.first) : 0;
+            c.gradient.resize(p + v);
+        }
+        value_loss_sum_ = 0.0;
+        auto task = [&](std::size_t part) {
+            for (std::size_t k = part; k < count; k += pool_.parts()) piece(parts_[part], chunks_[k], n, mean_a, std_a, last_epoch);
+        };
+        pool_.run(task);
+        for (const Chunk& c : chunks_) value_loss_sum_ += c.value_loss;
+    }
+
+    // The gradient of one piece: the clipped surrogate's (weights −ρÂ/n where the unclipped term
+    // is the min) and c_V times the value loss's over its critic samples (/ the minibatch's count).
+    void piece(Part& part, Chunk& c, std::size_t n, double mean_a, double std_a, bool last_epoch) {
+        const auto p = core_.policy_parameters().size();
+        const auto v = core_.critic_parameters().size();
+        const auto first = static_cast<Eigen::Index>(c.first);
+        const auto size = static_cast<Eigen::Index>(c.size);
+        c.gradient.setZero();
+        part.log_prob.resize(size);
+        part.policy.log_prob(core_.policy_parameters(), mb_observations_.middleCols(first, size),
+                             mb_actions_.middleCols(first, size), part.policy_ws, part.log_prob);
+        part.weights.resize(size);
+        c.surrogate = 0.0;
+        c.clipped = 0.0;
+        const double lo = 1.0 - settings_.clip;
+        const double hi = 1.0 + settings_.clip;
+        for (Eigen::Index j = 0; j < size; ++j) {
+            const double adv = (mb_advantages_(first + j) - mean_a) / std_a;
+            const double ratio = std::exp(part.log_prob(j) - mb_log_probs_(first + j));
+            const double clipped_ratio = std::clamp(ratio, lo, hi);
+            const bool active = ratio * adv > clipped_ratio * adv;  // the clipped term is the min
+            c.surrogate += std::min(ratio * adv, clipped_ratio * adv);
+            // ∂(−min)/∂log π = −ρ Â where the unclipped term is selected, else 0.
+            part.weights(j) = active ? 0.0 : -ratio * adv / static_cast<double>(n);
+            if (last_epoch && (ratio < lo || ratio > hi)) c.clipped += 1.0;
+        }
+        part.policy.backward_log_prob(core_.policy_parameters(), mb_actions_.middleCols(first, size), part.weights,
+                                      part.policy_ws, c.gradient.head(p));
+        c.value_loss = 0.0;
+        if (c.critic_size == 0) return;
+        const auto cs = static_cast<Eigen::Index>(c.critic_size);
+        const Mlp& critic = core_.critic();
+        const Eigen::MatrixXd& values = critic.forward(core_.critic_parameters(), mb_observations_.middleCols(first, cs),
+                                                       part.critic_ws);
+        const double scale = settings_.value_coefficient / static_cast<double>(critic_count_);
+        part.weights = values.row(0).transpose() - mb_returns_.segment(first, cs);  // V − R
+        c.value_loss = 0.5 * part.weights.squaredNorm();
+        critic.backward(core_.critic_parameters(), scale * part.weights.transpose(), part.critic_ws, c.gradient.tail(v));
     }
 
     // Copies minibatch samples order_[begin, begin + n) so that its critic samples come first.
@@ -215,7 +287,10 @@ private:
     Eigen::VectorXd log_prob_;
     Eigen::VectorXd weights_;
     MlpWorkspace policy_ws_;
-    MlpWorkspace critic_ws_;
+    detail::WorkerPool pool_;
+    std::vector<Part> parts_;
+    std::vector<Chunk> chunks_;
+    double value_loss_sum_ = 0.0;
 };
 
 }  // namespace traad
