@@ -6,10 +6,11 @@
 #   make test-sanitize   deps, Debug -O1 build with ASan + UBSan, ctest
 #   make test-sumo       deps + SUMO 1.15, Release build, the SUMO agreement tests (ctest -L sumo)
 #   make validation      as test-sumo, then regenerate docs/validation.md and its figure
-#   make reproduce-rl    deps, Release build, the phase-1 sweep of docs/reproduction.md (PPO/TRPO vs
-#                        DiffPPO/DiffTRPO, 10 seeds, JOBS at a time) -> out/rl/, its figure and tables
-#   make reproduce-distill  deps, Release build, phase 2 of docs/distillation.md from the sweep's
-#                        teachers in RL_DIR (out/rl): table, ablation, speed figures (a few minutes)
+#   make reproduce-rl    deps, Release build, the phase-1 sweeps of docs/reproduction.md (PPO/TRPO vs
+#                        DiffPPO/DiffTRPO: figure-eight and ring, 10 seeds -> out/rl/; the ring with
+#                        FLOW's preset, 5 seeds -> out/rl_ring/), JOBS at a time, figures and tables
+#   make reproduce-distill  deps, Release build, phase 2 of docs/distillation.md from the sweeps'
+#                        teachers in RL_DIR and RING_DIR: table, ablation, speed figures
 #   make evaluate        deps, Release build of traad-evaluate, each examples/policies/<name>.policy.txt
 #                        with its <name>.args flags on held-out seeds -> out/evaluation/<name>.json
 #   make bench           deps (+ python3-torch), Release -march=native build of bench/, then
@@ -37,8 +38,9 @@ DEMO_ARGS      ?=
 # After the demo: the committed PPO policy on three held-out ring episodes, and the command that trained it.
 DEMO_POLICY    ?= ring_ppo
 DEMO_POLICY_TRAIN ?= figure_eight_rl --env ring --reward desired_eq --gate 0 --algo ppo --preset flow --log-std -1 --steps 2400000 --eval-every 4 --seed 1
-# Where reproduce-distill finds the phase-1 sweep (reproduce-rl's out/rl).
+# Where reproduce-distill finds the phase-1 sweeps (reproduce-rl's out/rl and out/rl_ring).
 RL_DIR         ?= out/rl
+RING_DIR       ?= out/rl_ring
 
 .DEFAULT_GOAL := help
 .PHONY: help deps configure build demo test reproduce-rl reproduce-distill evaluate configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
@@ -71,10 +73,11 @@ test: build
 reproduce-rl: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target figure_eight_rl
 	/usr/bin/python3 examples/figure_eight_rl.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS)
+	/usr/bin/python3 examples/ring_gradients.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS) --out $(RING_DIR)
 
 reproduce-distill: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target traffic_aware_distill
-	/usr/bin/python3 examples/traffic_aware_distill.py --bin $(abspath $(BUILD))/examples/traffic_aware_distill --rl-dir $(RL_DIR)
+	/usr/bin/python3 examples/traffic_aware_distill.py --bin $(abspath $(BUILD))/examples/traffic_aware_distill --rl-dir $(RL_DIR) --ring-dir $(RING_DIR)
 
 # One JSON per committed policy (examples/policies/README.md); the default seed of traad-evaluate
 # is far from every training run's.

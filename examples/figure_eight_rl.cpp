@@ -193,10 +193,10 @@ Scenario configure(Scenario sc, std::size_t horizon, double gate, bool safe_spee
 
 template <class Env, class Learner>
 int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& baseline_env) {
-    const std::string stem = o.env + (o.reward == "flow" ? "" : "_" + o.reward) + "_" + o.algo + "_d" + std::to_string(o.delta).substr(0, 4) + "_s" +
-                             std::to_string(o.seed);
+    const std::string stem = o.env + (o.reward == "flow" ? "" : "_" + o.reward) + "_" + o.algo + "_d" +
+                             std::to_string(o.delta).substr(0, 4) + (o.uphill ? "_up" : "") + "_s" + std::to_string(o.seed);
     const std::string label = o.algo + (o.delta > 0.0 ? " diff d=" + std::to_string(o.delta).substr(0, 4) : "") +
-                              " seed " + std::to_string(o.seed);
+                              (o.uphill ? " uphill" : "") + " seed " + std::to_string(o.seed);
     traad::ProgressReporter progress(std::cout, label, o.steps, traad::ProgressReporter::stdout_is_terminal());
     // Selection episodes (for the best policy) and the final evaluation's use different seeds,
     // both far from the training episodes'.

@@ -1,7 +1,8 @@
 // Mlp (rl/mlp.hpp): backprop and the parameter JVP against central differences of the
-// forward pass, orthogonal initialisation, and bad input.
+// forward pass, orthogonal initialisation, forward_each's batch independence, and bad input.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Core>
@@ -141,4 +142,25 @@ TEST_CASE("the vectorised tanh is within about one ulp of std::tanh, tiny and hu
     for (Eigen::Index k = 0; k < wide.size(); ++k)
         worst = std::max(worst, std::abs(wide(k) - std::tanh(before(k))) / std::abs(std::tanh(before(k))));
     CHECK(worst <= 4e-16);
+}
+
+TEST_CASE("Mlp forward_each: a column's bits do not depend on its batch, and it equals forward to rounding") {
+    traad::EnvRandom rng(11);
+    const traad::Mlp net({3, 32, 32, 1});
+    const Eigen::VectorXd theta = net.initial_parameters(rng, 1.4, 0.9);
+    const Eigen::MatrixXd x = random_matrix(3, 37, rng);
+    traad::MlpWorkspace ws;
+    const Eigen::MatrixXd all = net.forward_each(theta, x, ws);
+    const Eigen::MatrixXd product = net.forward(theta, x, ws);
+    CHECK((all - product).cwiseAbs().maxCoeff() < 1e-14);
+    // Every column alone, and the columns in slices of 1, 5 and 31: the same bits as in the batch of 37.
+    for (Eigen::Index width : {1, 5, 31}) {
+        CAPTURE(width);
+        for (Eigen::Index first = 0; first < x.cols(); first += width) {
+            const Eigen::Index n = std::min(width, x.cols() - first);
+            const Eigen::MatrixXd part = net.forward_each(theta, x.middleCols(first, n), ws);
+            CHECK(part == all.middleCols(first, n));
+        }
+    }
+    CHECK_THROWS_AS(net.forward_each(theta, random_matrix(2, 4, rng), ws), traad::InvalidArgument);
 }
