@@ -230,6 +230,14 @@ if(TRAAD_BUILD_BENCHMARKS)
       target_compile_options(${_target} PRIVATE
         $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno -fno-trapping-math>)
     endif()
+    if(_name STREQUAL "training_throughput" AND TRAAD_NATIVE)
+      # GCC 12 reports false (maybe-)uninitialized warnings inside its own avx512fintrin.h when Eigen's
+      # matrix products (the networks) are compiled for AVX-512; the warning is about the
+      # intrinsic's masked-off lanes, not traad's or Eigen's values. Source options come after the
+      # target's warning flags on the command line, so these win.
+      set_source_files_properties("${_src}" PROPERTIES COMPILE_OPTIONS
+        "$<$<CXX_COMPILER_ID:GNU>:-Wno-uninitialized;-Wno-maybe-uninitialized>")
+    endif()
   endforeach()
 endif()
 

@@ -341,31 +341,34 @@ def env_section(env_path: pathlib.Path, traci_path: pathlib.Path) -> list[str]:
         ns[key] = b["real_time"] * scale[b["time_unit"]]
         cpu[key] = b["cpu_time"] * scale[b["time_unit"]]
     repetitions = max((b.get("repetitions", 1) for b in runs), default=1)
-    batches = sorted({int(k.split("/")[2]) for k in rate if "_batch/" in k})
     load = ctx.get("load_avg", [])
+    vector = [("vector_step", 64, 1), ("vector_step", 64, 2), ("vector_segment", 64, 1), ("vector_segment", 64, 2)]
     out = ["## Environments (`bench/env_step.cpp`, `bench/traci_ring.py`)", "",
            "Environment steps per second of wall time with the one-step gradients (the normal",
            "`step(a)`: observation, reward, info and ∂r/∂a, ∂s'/∂a, ∂o'/∂a), FLOW's settings, gating on,",
-           "8 prepared actions cycled, episodes reset outside the timer. Batched: `EnvBatch` on 2 threads",
-           "(the calling one included); a batch step counts each of its environments.",
+           "8 prepared actions cycled. One environment: episodes reset outside the timer. `VectorEnv` of",
+           "B environments on P threads (the calling one included): `step` hands every step to the",
+           "threads, `run_segment` a segment of 256 steps; ended episodes reset inside the timed steps;",
+           "a vector step counts each of its environments.",
            "Measured by `<bench build>/bench/env_step` (bench/run.sh"
            + (f", the median of {repetitions} repetitions" if repetitions > 1 else "") + "), "
            f"{ctx.get('date', '?')}; 1/5/15-minute load average when it started: "
            + " / ".join(f"{x:.1f}" for x in load) + f" on {ctx.get('num_cpus', '?')} CPUs (other work on the",
-           "machine takes cores from the batch's second thread, and wall time from the single thread:",
+           "machine takes cores from the second thread, and wall time from the single thread:",
            "the per-CPU-second rate is the steadier figure). To refresh only this section:", "",
            "    cmake --build <bench build> -j 1 --target env_step",
            "    <bench build>/bench/env_step --benchmark_min_time=0.3 --benchmark_repetitions=5 \\",
            "        --benchmark_out=bench/results/env_step.json --benchmark_out_format=json",
            "    python3 bench/report.py bench/results docs/benchmarks.md", "",
            "| environment | 1 thread | 1 thread, per CPU second | "
-           + " | ".join(f"batch of {n}, 2 threads" for n in batches) + " |",
-           "|---|---|---|" + "---|" * len(batches)]
+           + " | ".join(f"`{kind}`, B = {b}, P = {p}" for kind, b, p in vector) + " |",
+           "|---|---|---|" + "---|" * len(vector)]
     for key, title in ENV_TITLES.items():
         single = f"env_step/{key}/1"
         cells = [f"{rate[single]:.3g}" if single in rate else "—", f"{1e9 / cpu[single]:.3g}" if single in cpu else "—"]
-        cells += [f"{rate[f'env_step/{key}_batch/{n}']:.3g}" if f"env_step/{key}_batch/{n}" in rate else "—"
-                  for n in batches]
+        for kind, b, p in vector:
+            name = f"env_step/{key}_{kind}/{b}/{p}"
+            cells.append(f"{rate[name]:.3g}" if name in rate else "—")
         out.append(f"| {title} | " + " | ".join(cells) + " |")
     if traci_path.exists():
         traci = json.loads(traci_path.read_text())
@@ -390,6 +393,35 @@ def env_section(env_path: pathlib.Path, traci_path: pathlib.Path) -> list[str]:
             out += ["", f"traad RingEnv step with gradients, one thread: {fmt(ring)} of wall time "
                     f"({fmt(cpu['env_step/ring/1'])} of CPU time). The TraCI times are wall time of the Python",
                     "client and the `sumo` process together, measured in a separate run on the same machine."]
+    return out
+
+
+def training_section(path: pathlib.Path) -> list[str]:
+    """End-to-end on-policy training throughput (bench/training_throughput.cpp)."""
+    data = json.loads(path.read_text())
+    ctx = data["context"]
+    medians = [b for b in data["benchmarks"] if b.get("aggregate_name") == "median"]
+    runs = medians or [b for b in data["benchmarks"] if b.get("run_type", "iteration") == "iteration"]
+    rate = {b["run_name"].removesuffix("/real_time"): b["items_per_second"] for b in runs}
+    labels = {"ppo": "PPO iteration (rollout + update)", "diffppo": "DiffPPO iteration (δ = 0.1)",
+              "rollout": "rollout alone (`OnPolicyCore::collect`)"}
+    out = ["## Training throughput (`bench/training_throughput.cpp`)", "",
+           "Real environment steps per second of wall time through whole learner iterations on FLOW's",
+           "ring (`desired_velocity` at each ring's equilibrium speed, the gate on), FLOW-sized networks",
+           "([32, 32, 32] actor and critic), minibatch 4096, 10 epochs, T = 500 steps per environment and",
+           "iteration, B environments on P threads (the rollout's slices and the update's gradient pieces",
+           f"share the threads). Measured {ctx.get('date', '?')} by `<bench build>/bench/training_throughput`,",
+           "compiled as every benchmark here (-O3 -march=native); the Makefile's portable -O2 build, which",
+           "`make reproduce-rl` uses, trains more slowly (the example's progress line reports it).", "",
+           "| work | B | P | env steps/s | P = 2 / P = 1 |", "|---|---|---|---|---|"]
+    for key in sorted(rate):
+        parts = key.split("/")
+        if len(parts) != 4:
+            continue
+        _, kind, b, p = parts
+        one = rate.get(f"training/{kind}/{b}/1")
+        speedup = f"{rate[key] / one:.2f}" if p == "2" and one else ""
+        out.append(f"| {labels.get(kind, kind)} | {b} | {p} | {rate[key]:.3g} | {speedup} |")
     return out
 
 
@@ -457,6 +489,9 @@ def main() -> None:
     env = results / "env_step.json"
     if env.exists():
         lines += [""] + env_section(env, results / "traci.json")
+    training = results / "training_throughput.json"
+    if training.exists():
+        lines += [""] + training_section(training)
     dst.write_text("\n".join(lines) + "\n")
     print(f"wrote {dst}")
 
