@@ -8,6 +8,7 @@
 //                   [--gamma G] [--lambda L] [--preset flow] [--envs B] [--threads P] [--rollout T]
 //                   [--hidden 32,32,32] [--epochs E] [--minibatch M] [--lr X] [--entropy C]
 //                   [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed] [--scale-rewards]
+//                   [--checkpoint-every K] [--resume] [--patience K]
 //
 // --envs B steps B environments in lockstep (VectorEnv) on --threads P threads, --rollout T steps
 // each per iteration (T·B samples); --preset flow is FLOW's example trainers' setting: 20 rollouts
@@ -17,6 +18,10 @@
 // action every K iterations on --eval-episodes held-out episodes and keeps the best policy by
 // mean return as .best.policy.txt beside the last one (.policy.txt); the final evaluation
 // (.eval.csv) then uses the best one. --uphill draws DiffPPO/DiffTRPO's offsets along ∂r/∂a.
+// --checkpoint-every K writes DIR/<stem>.checkpoint.txt (rl/checkpoint.hpp; rollouts must be
+// whole episodes, as the preset's) with the curve and the best policy so far every K iterations;
+// --resume continues a stopped run from it exactly; --patience K stops after K evaluations
+// without a better selection return.
 // --safe-speed adds FLOW's safety layer (the command capped so that the controlled vehicle
 // stays at or below the safe speed behind its leader), with or without the gate.
 //
@@ -37,6 +42,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
 #include <limits>
 #include <optional>
@@ -84,6 +90,9 @@ struct Options {
     std::size_t eval_episodes = 4;
     bool uphill = false;
     bool preset_flow = false;
+    std::size_t checkpoint_every = 0;  // iterations (0: no checkpoints)
+    bool resume = false;               // continue from DIR/<stem>.checkpoint.txt when it exists
+    std::size_t patience = 0;          // stop after this many evaluations without a better one (0: never)
     bool scale_rewards = false;  // rewards divided by the std of the discounted return (normalization.hpp)
     bool safe_speed = false;  // FLOW's safety layer: the command capped at the safe speed behind the leader
 };
@@ -106,6 +115,7 @@ std::vector<std::size_t> parse_widths(const std::string& text) {
               << "                       [--log-std S] [--preset flow] [--envs B] [--threads P] [--rollout T]\n"
               << "                       [--hidden W1,W2,..] [--epochs E] [--minibatch M] [--lr X] [--entropy C]\n"
               << "                       [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed] [--scale-rewards]\n"
+              << "                       [--checkpoint-every K] [--resume] [--patience K]\n"
               << "                       [--reward flow|desired|desired_eq|combined|no_velocity|no_fuel|no_jerk] [--target V] [--quiet] [--smoke]\n";
     std::exit(2);
 }
@@ -158,6 +168,9 @@ Options parse(int argc, char** argv) {
             else if (arg == "--uphill") o.uphill = true;
             else if (arg == "--safe-speed") o.safe_speed = true;
             else if (arg == "--scale-rewards") o.scale_rewards = true;
+            else if (arg == "--checkpoint-every") o.checkpoint_every = std::stoull(value());
+            else if (arg == "--resume") o.resume = true;
+            else if (arg == "--patience") o.patience = std::stoull(value());
             else usage("unknown argument " + std::string(arg));
         } catch (const std::logic_error&) {
             usage("bad number after " + std::string(arg));
@@ -203,27 +216,79 @@ int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& b
     double best_score = -std::numeric_limits<double>::infinity();
     std::size_t best_iteration = 0;
     std::optional<traad::SavedPolicy> best;
-    const auto curve = traad::train(learner, [&](const traad::IterationStats& s) {
-        if (!o.quiet) progress(s);
-        if (o.eval_every == 0 || s.iteration % o.eval_every != 0) return;
-        traad::PolicyController candidate(traad::snapshot(learner));
-        double score = 0.0;
-        for (std::size_t k = 0; k < o.eval_episodes; ++k)
-            score += traad::run_episode(eval_env, traad::EnvRandom::derive_seed(o.seed + 2'000'000, k), candidate).episode_return;
-        score /= static_cast<double>(o.eval_episodes);
-        if (!o.quiet) std::printf("  evaluation at iteration %zu: mean return %.3f%s\n", s.iteration, score, score > best_score ? " (best)" : "");
-        if (score > best_score) {
-            best_score = score;
-            best_iteration = s.iteration;
-            best = candidate.policy();
-        }
-    });
     std::filesystem::create_directories(o.out);
-    traad::write_curve_csv(o.out / (stem + ".curve.csv"), curve);
+    const std::filesystem::path checkpoint = o.out / (stem + ".checkpoint.txt");
+    const std::filesystem::path best_file = o.out / (stem + ".best.policy.txt");
+    const std::filesystem::path best_score_file = o.out / (stem + ".best.txt");
+    const std::filesystem::path curve_file = o.out / (stem + ".curve.csv");
+    std::vector<std::string> earlier_rows;  // the curve before the checkpoint a resumed run starts from
+    if (o.resume && std::filesystem::exists(checkpoint)) {
+        learner.load_checkpoint(checkpoint);
+        const std::size_t resumed_at = learner.core().env_steps() / learner.core().real_samples();
+        std::ifstream in(curve_file);
+        std::string row;
+        std::getline(in, row);  // the header
+        while (std::getline(in, row))
+            if (std::stoull(row.substr(0, row.find(','))) <= resumed_at) earlier_rows.push_back(row);
+        if (std::ifstream scores(best_score_file); scores >> best_iteration >> best_score) best = traad::load_policy(best_file);
+        std::printf("resumed from %s at iteration %zu (%zu steps)\n", checkpoint.c_str(), resumed_at, learner.core().env_steps());
+    }
+    // The curve file: the rows before a resume, then this run's.
+    const auto write_curve = [&](const std::vector<traad::IterationStats>& rows) {
+        traad::write_curve_csv(curve_file, rows);
+        if (earlier_rows.empty()) return;
+        std::ifstream in(curve_file);
+        std::string header, row;
+        std::getline(in, header);
+        std::vector<std::string> lines = earlier_rows;
+        while (std::getline(in, row)) lines.push_back(row);
+        in.close();
+        std::ofstream out(curve_file);
+        out << header << '\n';
+        for (const auto& line : lines) out << line << '\n';
+    };
+    std::vector<traad::IterationStats> curve;
+    std::size_t stale = 0;  // evaluations since the last better one
+    traad::train(learner, [&](const traad::IterationStats& s) {
+        curve.push_back(s);
+        if (!o.quiet) progress(s);
+        bool go_on = true;
+        if (o.eval_every > 0 && s.iteration % o.eval_every == 0) {
+            traad::PolicyController candidate(traad::snapshot(learner));
+            double score = 0.0;
+            for (std::size_t k = 0; k < o.eval_episodes; ++k)
+                score += traad::run_episode(eval_env, traad::EnvRandom::derive_seed(o.seed + 2'000'000, k), candidate).episode_return;
+            score /= static_cast<double>(o.eval_episodes);
+            if (!o.quiet) std::printf("  evaluation at iteration %zu: mean return %.3f%s\n", s.iteration, score, score > best_score ? " (best)" : "");
+            if (score > best_score) {
+                best_score = score;
+                best_iteration = s.iteration;
+                best = candidate.policy();
+                stale = 0;
+            } else if (o.patience > 0 && ++stale >= o.patience) {
+                std::printf("stopping early: %zu evaluations without a better one (best: iteration %zu)\n", stale, best_iteration);
+                go_on = false;
+            }
+        }
+        if (o.checkpoint_every > 0 && s.iteration % o.checkpoint_every == 0) {
+            try {
+                learner.save_checkpoint(checkpoint);
+                write_curve(curve);
+                if (best) {
+                    traad::save_policy(best_file, *best);
+                    std::ofstream(best_score_file) << best_iteration << ' ' << std::setprecision(17) << best_score << '\n';
+                }
+            } catch (const std::logic_error& e) {
+                std::printf("  no checkpoint at iteration %zu: %s\n", s.iteration, e.what());
+            }
+        }
+        return go_on;
+    });
+    write_curve(curve);
     const traad::SavedPolicy last = traad::snapshot(learner);
     traad::save_policy(o.out / (stem + ".policy.txt"), last);
     if (best) {
-        traad::save_policy(o.out / (stem + ".best.policy.txt"), *best);
+        traad::save_policy(best_file, *best);
         std::printf("best policy: iteration %zu (selection return %.3f) -> %s\n", best_iteration, best_score,
                     (o.out / (stem + ".best.policy.txt")).c_str());
     }

@@ -19,8 +19,12 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
+#include <istream>
 #include <numbers>
+#include <ostream>
 #include <random>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -61,6 +65,24 @@ public:
         spare_ = radius * std::sin(angle);
         has_spare_ = true;
         return radius * std::cos(angle);
+    }
+
+    /// The whole state (the engine, the kept second normal draw) as text, for a checkpoint.
+    void write(std::ostream& out) const {
+        char spare[32];
+        std::snprintf(spare, sizeof spare, "%.17g", spare_);
+        out << (has_spare_ ? 1 : 0) << ' ' << spare << ' ' << engine_;
+    }
+    /// Restores a state `write` produced; throws std::runtime_error if it cannot be read.
+    void read(std::istream& in) {
+        int has = 0;
+        double spare = 0.0;
+        std::mt19937_64 engine;
+        if (!(in >> has >> spare >> engine) || (has != 0 && has != 1))
+            throw std::runtime_error("traad: EnvRandom::read: not a generator state");
+        engine_ = engine;
+        has_spare_ = has == 1;
+        spare_ = spare;
     }
 
 private:

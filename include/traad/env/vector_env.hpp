@@ -114,6 +114,23 @@ public:
         running_ = true;
     }
 
+    /// Starts episode `episodes[b]` of every environment b (its seed `episode_seed(b, episodes[b])`),
+    /// e.g. to continue a run from a checkpoint. Throws InvalidArgument for a wrong size.
+    void restart(const std::vector<std::uint64_t>& episodes) {
+        if (episodes.size() != envs_.size())
+            detail::throw_invalid("VectorEnv::restart", "episodes.size()", static_cast<double>(episodes.size()),
+                                  "the number of environments (" + std::to_string(envs_.size()) + ")");
+        episodes_ = episodes;
+        reset();
+    }
+
+    /// True when every environment's episode has just started (no step taken in it yet).
+    bool at_episode_starts() const {
+        for (std::size_t length : running_length_)
+            if (length != 0) return false;
+        return running_;
+    }
+
     /// One step of every environment, actions[b] to environment b (m/s², clipped by the
     /// environment to its bounds). Throws before anything changes for a wrong size, a
     /// non-finite action, or no `reset` yet.

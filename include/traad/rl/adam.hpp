@@ -64,6 +64,19 @@ public:
     }
     const AdamSettings& settings() const noexcept { return settings_; }
     std::size_t steps() const noexcept { return t_; }
+    /// The first and second moment estimates (for a checkpoint).
+    const Eigen::VectorXd& first_moment() const noexcept { return m_; }
+    const Eigen::VectorXd& second_moment() const noexcept { return v_; }
+    /// Restores the moments and the step count; throws unless the sizes match and v >= 0.
+    void restore(const Eigen::Ref<const Eigen::VectorXd>& m, const Eigen::Ref<const Eigen::VectorXd>& v, std::size_t steps) {
+        if (m.size() != m_.size() || v.size() != v_.size())
+            detail::throw_invalid("Adam::restore", "m.size()", static_cast<double>(m.size()),
+                                  "the optimiser's size " + std::to_string(m_.size()) + " (v too)");
+        if (!(v.minCoeff() >= 0.0)) detail::throw_invalid("Adam::restore", "min(v)", v.minCoeff(), ">= 0");
+        m_ = m;
+        v_ = v;
+        t_ = steps;
+    }
 
 private:
     AdamSettings settings_;

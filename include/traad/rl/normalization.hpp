@@ -155,6 +155,18 @@ public:
     /// 1/√(Var[R] + 10⁻⁸).
     double factor() const { return 1.0 / std::sqrt(stats_.variance()(0) + variance_epsilon); }
 
+    /// The statistics of R and each environment's running discounted return (for a checkpoint).
+    const RunningMeanStd& statistics() const noexcept { return stats_; }
+    const std::vector<double>& discounted_returns() const noexcept { return discounted_; }
+    /// Restores them; throws unless one return per environment is given.
+    void restore(const RunningMeanStd& statistics, const std::vector<double>& discounted) {
+        if (discounted.size() != discounted_.size())
+            detail::throw_invalid("RewardScaler::restore", "discounted.size()", static_cast<double>(discounted.size()),
+                                  "the number of environments " + std::to_string(discounted_.size()));
+        stats_ = statistics;
+        discounted_ = discounted;
+    }
+
 private:
     double gamma_;
     std::vector<double> discounted_;

@@ -34,7 +34,9 @@
 #include <cstdint>
 #include <numbers>
 #include <span>
+#include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -45,6 +47,7 @@
 #include "traad/env/random.hpp"
 #include "traad/env/vector_env.hpp"
 #include "traad/rl/advantage.hpp"
+#include "traad/rl/checkpoint.hpp"
 #include "traad/rl/gaussian_policy.hpp"
 #include "traad/rl/mlp.hpp"
 #include "traad/rl/normalization.hpp"
@@ -226,6 +229,79 @@ public:
         stats.explained_variance = explained_variance();
         build_batch();
         stats.perturbed_samples = static_cast<std::size_t>(buffer_.batch_actions.cols()) - real_samples();
+    }
+
+    /// Writes the learner's state at an iteration boundary (rl/checkpoint.hpp): the counters, both
+    /// networks' parameters, the observation normaliser, the reward scaler, every random source,
+    /// each environment's episode index and the normalised observations the next actions act on.
+    /// The environments themselves are not stored, so a checkpoint needs every episode to have
+    /// just started — rollouts of whole episodes (steps_per_update = the horizon, as FLOW's
+    /// preset); throws std::logic_error otherwise.
+    void save(CheckpointWriter& w) const {
+        if (!envs_.at_episode_starts())
+            throw std::logic_error("traad: OnPolicyCore::save: a checkpoint needs every episode to end with the rollout "
+                                   "(steps_per_update equal to the horizon)");
+        const std::size_t count = settings_.environments;
+        w.number("environments", static_cast<double>(count));
+        w.number("steps_per_update", static_cast<double>(settings_.steps_per_update));
+        w.number("iterations", static_cast<double>(iterations_));
+        w.number("env_steps", static_cast<double>(env_steps_));
+        w.vector("policy", policy_theta_);
+        w.vector("critic", critic_theta_);
+        w.vector("observation_mean", normalizer_.statistics().mean());
+        w.vector("observation_variance", normalizer_.statistics().variance());
+        w.number("observation_count", normalizer_.statistics().count());
+        w.vector("return_mean", reward_scaler_.statistics().mean());
+        w.vector("return_variance", reward_scaler_.statistics().variance());
+        w.number("return_count", reward_scaler_.statistics().count());
+        w.vector("discounted_returns", reward_scaler_.discounted_returns());
+        w.rng("learner", rng_);
+        std::vector<double> episodes(count);
+        for (std::size_t b = 0; b < count; ++b) {
+            w.rng("actions_" + std::to_string(b), action_rngs_[b]);
+            episodes[b] = static_cast<double>(envs_.episodes_started(b) - 1);  // the episode now starting
+        }
+        w.vector("episodes", episodes);
+        w.vector("current", Eigen::Map<const Eigen::VectorXd>(current_.data(), current_.size()));
+    }
+
+    /// Restores a state `save` wrote for a learner with the same settings, and restarts each
+    /// environment's saved episode. Throws CheckpointError for a file that does not match.
+    void load(const CheckpointReader& r) {
+        const std::size_t count = settings_.environments;
+        if (r.number("environments") != static_cast<double>(count) ||
+            r.number("steps_per_update") != static_cast<double>(settings_.steps_per_update))
+            throw CheckpointError("traad: checkpoint: written with other environments or steps_per_update than " +
+                                  std::to_string(count) + " x " + std::to_string(settings_.steps_per_update));
+        const auto o = observation_size_;
+        const Eigen::VectorXd policy = r.vector("policy", static_cast<std::size_t>(policy_theta_.size()));
+        const Eigen::VectorXd critic = r.vector("critic", static_cast<std::size_t>(critic_theta_.size()));
+        RunningMeanStd returns(1);
+        returns.set(r.vector("return_mean", 1), r.vector("return_variance", 1), r.number("return_count"));
+        const std::vector<double> discounted = r.values("discounted_returns", count);
+        EnvRandom learner;
+        r.rng("learner", learner);
+        std::vector<EnvRandom> actions(count);
+        for (std::size_t b = 0; b < count; ++b) r.rng("actions_" + std::to_string(b), actions[b]);
+        const std::vector<double> episodes = r.values("episodes", count);
+        const Eigen::VectorXd current = r.vector("current", o * count);
+        ObservationNormalizer normalizer = normalizer_;
+        normalizer.set_statistics(r.vector("observation_mean", o), r.vector("observation_variance", o),
+                                  r.number("observation_count"));
+        const double iterations = r.number("iterations"), steps = r.number("env_steps");
+        // Everything read and checked: now change the learner.
+        policy_theta_ = policy;
+        critic_theta_ = critic;
+        normalizer_ = normalizer;
+        reward_scaler_.restore(returns, discounted);
+        rng_ = learner;
+        action_rngs_ = actions;
+        iterations_ = static_cast<std::size_t>(iterations);
+        env_steps_ = static_cast<std::size_t>(steps);
+        std::vector<std::uint64_t> next(count);
+        for (std::size_t b = 0; b < count; ++b) next[b] = static_cast<std::uint64_t>(episodes[b]);
+        envs_.restart(next);
+        current_ = Eigen::Map<const Eigen::MatrixXd>(current.data(), static_cast<Eigen::Index>(o), static_cast<Eigen::Index>(count));
     }
 
     /// ½ mean (V(o) − R)² and its gradient (added to `gradient`) over the batch columns
@@ -446,15 +522,21 @@ private:
 };
 
 /// Runs `learner.iterate()` until the next iteration would exceed `total_steps` environment
-/// steps, calling `on_iteration(stats)` after each; returns the curve. `Learner` is `Ppo<Env>`
-/// or `Trpo<Env>` (anything with `iterate()`, `settings().common` and `core().env_steps()`).
+/// steps, calling `on_iteration(stats)` after each; returns the curve. A callback that returns
+/// bool stops the run early by returning false. `Learner` is `Ppo<Env>` or `Trpo<Env>` (anything
+/// with `iterate()`, `settings().common` and `core().env_steps()`); a learner restored from a
+/// checkpoint continues from its saved step count.
 template <class Learner, class Callback>
 std::vector<IterationStats> train(Learner& learner, Callback&& on_iteration) {
     std::vector<IterationStats> curve;
     const OnPolicySettings& s = learner.settings().common;
     while (learner.core().env_steps() + s.rollout_samples() <= s.total_steps) {
         curve.push_back(learner.iterate());
-        on_iteration(curve.back());
+        if constexpr (std::is_same_v<decltype(on_iteration(curve.back())), bool>) {
+            if (!on_iteration(curve.back())) break;
+        } else {
+            on_iteration(curve.back());
+        }
     }
     return curve;
 }

@@ -28,6 +28,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <filesystem>
 #include <numeric>
 #include <vector>
 
@@ -104,6 +105,39 @@ public:
     const Eigen::VectorXd& critic_parameters() const noexcept { return core_.critic_parameters(); }
     const ObservationNormalizer& normalizer() const noexcept { return core_.normalizer(); }
     const OnPolicyCore<Env>& core() const noexcept { return core_; }
+
+    /// Writes the whole learner (OnPolicyCore::save and the optimiser state) to `path`, at an
+    /// iteration boundary of a run whose rollouts are whole episodes (rl/checkpoint.hpp).
+    void save_checkpoint(const std::filesystem::path& path) const {
+        CheckpointWriter w;
+        core_.save(w);
+        w.vector("policy_adam_m", policy_optimizer_.first_moment());
+        w.vector("policy_adam_v", policy_optimizer_.second_moment());
+        w.number("policy_adam_steps", static_cast<double>(policy_optimizer_.steps()));
+        w.vector("critic_adam_m", critic_optimizer_.first_moment());
+        w.vector("critic_adam_v", critic_optimizer_.second_moment());
+        w.number("critic_adam_steps", static_cast<double>(critic_optimizer_.steps()));
+        w.save(path);
+    }
+
+    /// Restores a `save_checkpoint` file into a learner built with the same settings; the next
+    /// `iterate` continues the saved run exactly. Throws CheckpointError before changing anything
+    /// when the file does not match.
+    void load_checkpoint(const std::filesystem::path& path) {
+        const CheckpointReader r(path);
+        const Eigen::VectorXd policy_adam_m = r.vector("policy_adam_m", static_cast<std::size_t>(policy_optimizer_.first_moment().size()));
+        const Eigen::VectorXd policy_adam_v = r.vector("policy_adam_v", static_cast<std::size_t>(policy_optimizer_.second_moment().size()));
+        const double policy_adam_steps = r.number("policy_adam_steps");
+        const Eigen::VectorXd critic_adam_m = r.vector("critic_adam_m", static_cast<std::size_t>(critic_optimizer_.first_moment().size()));
+        const Eigen::VectorXd critic_adam_v = r.vector("critic_adam_v", static_cast<std::size_t>(critic_optimizer_.second_moment().size()));
+        const double critic_adam_steps = r.number("critic_adam_steps");
+        if (!(policy_adam_v.minCoeff() >= 0.0)) throw CheckpointError("traad: checkpoint " + path.string() + ": policy_adam_v < 0");
+        if (!(critic_adam_v.minCoeff() >= 0.0)) throw CheckpointError("traad: checkpoint " + path.string() + ": critic_adam_v < 0");
+        core_.load(r);
+        policy_optimizer_.restore(policy_adam_m, policy_adam_v, static_cast<std::size_t>(policy_adam_steps));
+        critic_optimizer_.restore(critic_adam_m, critic_adam_v, static_cast<std::size_t>(critic_adam_steps));
+    }
+
 
 private:
     AdamSettings adam_settings() const { return AdamSettings{settings_.learning_rate, 0.9, 0.999, 1e-5}; }
