@@ -30,6 +30,7 @@
 #include <Eigen/Core>
 
 #include "traad/env/random.hpp"
+#include "traad/rl/adam.hpp"
 
 namespace traad {
 
@@ -146,5 +147,31 @@ private:
     std::string path_;
     std::map<std::string, std::string> entries_;
 };
+
+/// An optimiser's state as read from a checkpoint, checked against the optimiser it is for.
+struct AdamCheckpoint {
+    Eigen::VectorXd first_moment, second_moment;
+    std::size_t steps = 0;
+    void apply(Adam& adam) const { adam.restore(first_moment, second_moment, steps); }
+};
+
+/// Writes Adam's moments and step count as `<name>_m`, `<name>_v`, `<name>_steps`.
+inline void save_adam(CheckpointWriter& w, const std::string& name, const Adam& adam) {
+    w.vector(name + "_m", adam.first_moment());
+    w.vector(name + "_v", adam.second_moment());
+    w.number(name + "_steps", static_cast<double>(adam.steps()));
+}
+
+/// Reads what `save_adam` wrote for an optimiser of `like`'s size; throws CheckpointError for a
+/// wrong size or a negative second moment.
+inline AdamCheckpoint read_adam(const CheckpointReader& r, const std::string& name, const Adam& like) {
+    const auto n = static_cast<std::size_t>(like.first_moment().size());
+    AdamCheckpoint a{r.vector(name + "_m", n), r.vector(name + "_v", n), 0};
+    if (!(a.second_moment.minCoeff() >= 0.0)) throw CheckpointError("traad: checkpoint: " + name + "_v < 0");
+    const double steps = r.number(name + "_steps");
+    if (!(steps >= 0.0)) throw CheckpointError("traad: checkpoint: " + name + "_steps < 0");
+    a.steps = static_cast<std::size_t>(steps);
+    return a;
+}
 
 }  // namespace traad

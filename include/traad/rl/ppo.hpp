@@ -111,12 +111,8 @@ public:
     void save_checkpoint(const std::filesystem::path& path) const {
         CheckpointWriter w;
         core_.save(w);
-        w.vector("policy_adam_m", policy_optimizer_.first_moment());
-        w.vector("policy_adam_v", policy_optimizer_.second_moment());
-        w.number("policy_adam_steps", static_cast<double>(policy_optimizer_.steps()));
-        w.vector("critic_adam_m", critic_optimizer_.first_moment());
-        w.vector("critic_adam_v", critic_optimizer_.second_moment());
-        w.number("critic_adam_steps", static_cast<double>(critic_optimizer_.steps()));
+        save_adam(w, "policy_adam", policy_optimizer_);
+        save_adam(w, "critic_adam", critic_optimizer_);
         w.save(path);
     }
 
@@ -125,18 +121,13 @@ public:
     /// when the file does not match.
     void load_checkpoint(const std::filesystem::path& path) {
         const CheckpointReader r(path);
-        const Eigen::VectorXd policy_adam_m = r.vector("policy_adam_m", static_cast<std::size_t>(policy_optimizer_.first_moment().size()));
-        const Eigen::VectorXd policy_adam_v = r.vector("policy_adam_v", static_cast<std::size_t>(policy_optimizer_.second_moment().size()));
-        const double policy_adam_steps = r.number("policy_adam_steps");
-        const Eigen::VectorXd critic_adam_m = r.vector("critic_adam_m", static_cast<std::size_t>(critic_optimizer_.first_moment().size()));
-        const Eigen::VectorXd critic_adam_v = r.vector("critic_adam_v", static_cast<std::size_t>(critic_optimizer_.second_moment().size()));
-        const double critic_adam_steps = r.number("critic_adam_steps");
-        if (!(policy_adam_v.minCoeff() >= 0.0)) throw CheckpointError("traad: checkpoint " + path.string() + ": policy_adam_v < 0");
-        if (!(critic_adam_v.minCoeff() >= 0.0)) throw CheckpointError("traad: checkpoint " + path.string() + ": critic_adam_v < 0");
+        const AdamCheckpoint policy_adam = read_adam(r, "policy_adam", policy_optimizer_);
+        const AdamCheckpoint critic_adam = read_adam(r, "critic_adam", critic_optimizer_);
         core_.load(r);
-        policy_optimizer_.restore(policy_adam_m, policy_adam_v, static_cast<std::size_t>(policy_adam_steps));
-        critic_optimizer_.restore(critic_adam_m, critic_adam_v, static_cast<std::size_t>(critic_adam_steps));
+        policy_adam.apply(policy_optimizer_);
+        critic_adam.apply(critic_optimizer_);
     }
+
 
 
 private:

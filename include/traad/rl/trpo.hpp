@@ -112,9 +112,7 @@ public:
     void save_checkpoint(const std::filesystem::path& path) const {
         CheckpointWriter w;
         core_.save(w);
-        w.vector("critic_adam_m", critic_optimizer_.first_moment());
-        w.vector("critic_adam_v", critic_optimizer_.second_moment());
-        w.number("critic_adam_steps", static_cast<double>(critic_optimizer_.steps()));
+        save_adam(w, "critic_adam", critic_optimizer_);
         w.save(path);
     }
 
@@ -123,13 +121,11 @@ public:
     /// when the file does not match.
     void load_checkpoint(const std::filesystem::path& path) {
         const CheckpointReader r(path);
-        const Eigen::VectorXd critic_adam_m = r.vector("critic_adam_m", static_cast<std::size_t>(critic_optimizer_.first_moment().size()));
-        const Eigen::VectorXd critic_adam_v = r.vector("critic_adam_v", static_cast<std::size_t>(critic_optimizer_.second_moment().size()));
-        const double critic_adam_steps = r.number("critic_adam_steps");
-        if (!(critic_adam_v.minCoeff() >= 0.0)) throw CheckpointError("traad: checkpoint " + path.string() + ": critic_adam_v < 0");
+        const AdamCheckpoint critic_adam = read_adam(r, "critic_adam", critic_optimizer_);
         core_.load(r);
-        critic_optimizer_.restore(critic_adam_m, critic_adam_v, static_cast<std::size_t>(critic_adam_steps));
+        critic_adam.apply(critic_optimizer_);
     }
+
 
     /// Line-search trials of the last iteration that were rejected (`line_search_steps` = none accepted).
     std::size_t last_backtracks() const noexcept { return backtracks_; }
