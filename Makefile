@@ -76,8 +76,9 @@ reproduce-rl: configure
 	/usr/bin/python3 examples/ring_gradients.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS) --out $(RING_DIR)
 
 reproduce-distill: configure
-	$(CMAKE) --build $(BUILD) -j $(JOBS) --target traffic_aware_distill
-	/usr/bin/python3 examples/traffic_aware_distill.py --bin $(abspath $(BUILD))/examples/traffic_aware_distill --rl-dir $(RL_DIR) --ring-dir $(RING_DIR)
+	$(CMAKE) --build $(BUILD) -j $(JOBS) --target traffic_aware_distill figure_eight_rl
+	/usr/bin/python3 examples/traffic_aware_distill.py --bin $(abspath $(BUILD))/examples/traffic_aware_distill --rl-dir $(RL_DIR) --ring-dir $(RING_DIR) \
+	  --rl-bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS)
 
 # One JSON per committed policy (examples/policies/README.md); the default seed of traad-evaluate
 # is far from every training run's.

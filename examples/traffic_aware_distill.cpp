@@ -16,11 +16,16 @@
 //
 //   traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N] [--out DIR]
 //                         [--teacher-steps N] [--iterations I] [--episodes E] [--gate G|none]
-//                         [--env ring|figure_eight|both] [--ablation] [--trace DIR] [--smoke]
+//                         [--env ring|figure_eight|both] [--ablation] [--ablation-dir D] [--ablation-seeds S]
+//                         [--trace DIR] [--smoke]
 //
 // --ablation adds the paper's Table III: teachers trained here on the combined reward
 // α R_vel + β R_mpg − λ J (objectives/rewards.hpp, `CombinedReward::paper()`, all three terms) and
 // on each ablation (no R_vel, no R_mpg, no jerk), each distilled and evaluated the same way.
+// With --ablation-dir D the teachers are instead loaded from D, as examples/figure_eight_rl
+// writes them (D/<env>_<reward>_ppo_d0.00_s<seed>.best.policy.txt, or .policy.txt, for reward
+// combined, no_velocity, no_fuel, no_jerk and seeds 1 … S, --ablation-seeds, default 3): one pair
+// of rows per teacher, tagged with its seed.
 //
 // prints the table and writes DIR/traffic_aware_distill.csv (DIR = out/distill), plus the
 // students (DIR/<env>_baseline.student.txt, DIR/<env>_<tag>_traad.student.txt) and an in-process teacher
@@ -47,6 +52,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <tuple>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -79,6 +85,8 @@ struct Options {
     std::filesystem::path out = "out/distill";
     std::filesystem::path trace;           // empty: no speed traces
     bool ablation = false;                 // also: teachers trained on CombinedReward variants
+    std::filesystem::path ablation_dir;    // empty: train the ablation's teachers here
+    std::size_t ablation_seeds = 3;        // teachers per variant loaded from ablation_dir
     bool smoke = false;
 };
 
@@ -86,7 +94,8 @@ struct Options {
     std::cerr << "traffic_aware_distill: " << problem << "\n"
               << "usage: traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N]\n"
               << "         [--teacher-steps N] [--iterations I] [--episodes E] [--horizon H] [--gate G|none]\n"
-              << "         [--env ring|figure_eight|both] [--out DIR] [--ablation] [--trace DIR] [--smoke]\n";
+              << "         [--env ring|figure_eight|both] [--out DIR] [--ablation] [--ablation-dir D]\n"
+              << "         [--ablation-seeds S] [--trace DIR] [--smoke]\n";
     std::exit(2);
 }
 
@@ -101,6 +110,8 @@ Options parse(int argc, char** argv) {
         {"--env", text(o.env)},
         {"--out", text(o.out)},
         {"--trace", text(o.trace)},
+        {"--ablation-dir", text(o.ablation_dir)},
+        {"--ablation-seeds", count(o.ablation_seeds)},
         {"--seeds", count(o.seeds)},
         {"--teacher-steps", count(o.teacher_steps)},
         {"--iterations", count(o.iterations)},
@@ -125,6 +136,8 @@ Options parse(int argc, char** argv) {
     }
     if (o.env != "ring" && o.env != "figure_eight" && o.env != "both") usage("--env must be ring, figure_eight or both");
     if (o.seeds == 0) usage("--seeds must be at least 1");
+    if (o.ablation_seeds == 0) usage("--ablation-seeds must be at least 1");
+    if (!o.ablation_dir.empty()) o.ablation = true;
     if (o.smoke) {
         o.seeds = 2;
         o.teacher_steps = 2048;
@@ -266,7 +279,8 @@ std::vector<Row> teacher_rows(const std::string& name, const std::string& tag, c
                               const Reward& reward, const std::filesystem::path& teacher_path, const Options& o) {
     Env env{configure(scenario, o, false), reward};
     std::vector<Row> rows;
-    std::string file_tag = tag;  // "no R_vel" -> "no_R_vel"
+    std::string file_tag = tag;  // "no R_vel, seed 2" -> "no_R_vel_seed_2"
+    file_tag.erase(std::remove(file_tag.begin(), file_tag.end(), ','), file_tag.end());
     std::replace(file_tag.begin(), file_tag.end(), ' ', '_');
     std::optional<traad::SavedPolicy> teacher;
     if (!teacher_path.empty()) {
@@ -324,13 +338,29 @@ void run_env(const std::string& name, const Scenario& scenario, const std::files
     if (!o.ablation) return;
     using Combined = traad::CombinedReward<>;
     using CombinedEnv = EnvOf<Combined>;
-    const std::pair<const char*, Combined> variants[] = {
-        {"R_comb", Combined::paper()},
-        {"no R_vel", Combined::no_velocity()},
-        {"no R_mpg", Combined::no_fuel()},
-        {"no jerk", Combined::no_jerk()},
+    // tag, reward, and the name figure_eight_rl's --reward gives its files
+    const std::tuple<const char*, Combined, const char*> variants[] = {
+        {"R_comb", Combined::paper(), "combined"},
+        {"no R_vel", Combined::no_velocity(), "no_velocity"},
+        {"no R_mpg", Combined::no_fuel(), "no_fuel"},
+        {"no jerk", Combined::no_jerk(), "no_jerk"},
     };
-    for (const auto& [tag, reward] : variants) append(teacher_rows<CombinedEnv>(name, tag, scenario, reward, {}, o));
+    const std::string file_env = name == "ring" ? "ring" : "figure_eight";
+    for (const auto& [tag, reward, file] : variants) {
+        if (o.ablation_dir.empty()) {
+            append(teacher_rows<CombinedEnv>(name, tag, scenario, reward, {}, o));
+            continue;
+        }
+        for (std::size_t seed = 1; seed <= o.ablation_seeds; ++seed) {
+            const std::string stem = file_env + "_" + file + "_ppo_d0.00_s" + std::to_string(seed);
+            std::filesystem::path path = o.ablation_dir / (stem + ".best.policy.txt");
+            if (!std::filesystem::exists(path)) path = o.ablation_dir / (stem + ".policy.txt");
+            if (!std::filesystem::exists(path))
+                throw std::runtime_error("no ablation teacher " + (o.ablation_dir / stem).string() + "[.best].policy.txt");
+            append(teacher_rows<CombinedEnv>(name, std::string(tag) + ", seed " + std::to_string(seed), scenario, reward,
+                                             path, o));
+        }
+    }
 }
 
 void print_and_write(const std::vector<Row>& rows, const Options& o) {

@@ -3,6 +3,13 @@
 
     examples/traffic_aware_distill.py [--bin build/release/examples/traffic_aware_distill]
                                       [--rl-dir out/rl] [--ring-dir out/rl_ring] [--out out/distill] [--seeds 10]
+                                      [--rl-bin build/release/examples/figure_eight_rl] [--ablation-dir out/ablation]
+                                      [--ablation-seeds 3] [--jobs 2]
+
+With --rl-bin, the ablation's teachers are trained first at the phase-1 budget (ABLATION_STEPS
+per run with figure_eight_rl --preset flow, the paper's gate, seeds 1 … --ablation-seeds, --jobs
+at a time; runs already in --ablation-dir are kept) and loaded by traffic_aware_distill
+(--ablation-dir); without it, the example trains one short in-process PPO teacher per variant.
 
 1. Picks one phase-1 teacher per environment: the figure-eight's from the sweep of
    examples/figure_eight_rl.py (<rl-dir>/figure_eight_<algo>_d<delta>_s<seed>.eval.csv), the
@@ -28,6 +35,7 @@ import re
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 from generated_section import replace_generated
 
@@ -44,6 +52,34 @@ ENVS = [("ring", [("ring_dir", "ring_desired_eq"), ("rl_dir", "ring_desired")], 
 DAGGER = re.compile(r"^(?P<env>\S+) \((?P<tag>[^)]*)\): DAgger iteration (?P<it>\d+): beta (?P<beta>[0-9.]+), student drove "
                     r"(?P<share>\d+) % of (?P<steps>\d+) steps, on-policy \|f - y\| (?P<dis>[0-9.]+) m/s\^2, "
                     r"teacher-supervised (?P<sup>\d+) %")
+
+
+ABLATION_STEPS = 1_200_000  # 20 iterations of 20 ring episodes, 40 of 20 figure-eight episodes
+ABLATION_REWARDS = ["combined", "no_velocity", "no_fuel", "no_jerk"]
+
+
+def train_ablation_teachers(args):
+    """Trains the missing ablation teachers (see the file comment); returns the seconds it took."""
+    os.makedirs(args.ablation_dir, exist_ok=True)
+    jobs = [(env, reward, seed) for env in ("ring", "figure_eight") for reward in ABLATION_REWARDS
+            for seed in range(1, args.ablation_seeds + 1)
+            if not os.path.exists(os.path.join(args.ablation_dir, f"{env}_{reward}_ppo_d0.00_s{seed}.eval.csv"))]
+    print(f"{len(jobs)} ablation teachers to train, {args.jobs} at a time", flush=True)
+    start = time.time()
+
+    def one(job):
+        env, reward, seed = job
+        cmd = [args.rl_bin, "--env", env, "--reward", reward, "--gate", "0", "--algo", "ppo", "--preset", "flow",
+               "--log-std", "-1", "--eval-every", "4", "--threads", "1", "--steps", str(ABLATION_STEPS),
+               "--seed", str(seed), "--out", args.ablation_dir, "--quiet"]
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{done.stderr}")
+        print(f"[{time.time() - start:6.0f} s] {env} {reward} seed {seed} done", flush=True)
+
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        list(pool.map(one, jobs))
+    return time.time() - start
 
 
 def candidates(rl_dir, prefix):
@@ -92,9 +128,12 @@ def fmt(mean, std, digits):
     return f"{float(mean):.{digits}f} ± {float(std):.{digits}f}"
 
 
-def write_doc(chosen, table_csv, log_lines, command, seconds, seeds):
-    lines = [f"Command: `{command}` (traffic_aware_distill, single-threaded, took {seconds:.0f} s of wall time on this machine). "
-             "Teachers, picked from the phase-1 sweep by the rule above:\n"]
+def write_doc(chosen, table_csv, log_lines, command, seconds, seeds, ablation_seconds=None, ablation_seeds=0):
+    trained = ("" if ablation_seconds is None else
+               f" The ablation's teachers: figure_eight_rl --preset flow, {ABLATION_STEPS} steps, seeds 1–{ablation_seeds} "
+               f"per variant (training them took {ablation_seconds:.0f} s, 2 at a time; runs already on disk are kept).")
+    lines = [f"Command: `{command}` (traffic_aware_distill, single-threaded, took {seconds:.0f} s of wall time on this machine)."
+             + trained + " Teachers, picked from the phase-1 sweep by the rule above:\n"]
     lines.append("| env | teacher | file | sweep's evaluation: mean speed (m/s), vs IDM only, mpg (IDM only), jerk | "
                  "Diff* runs (eligible) |")
     lines.append("|---|---|---|---|---|")
@@ -144,7 +183,12 @@ def main():
     p.add_argument("--ring-dir", default=os.path.join(ROOT, "out", "rl_ring"))
     p.add_argument("--out", default=os.path.join(ROOT, "out", "distill"))
     p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--rl-bin", help="figure_eight_rl: train the ablation's teachers at the phase-1 budget")
+    p.add_argument("--ablation-dir", default=os.path.join(ROOT, "out", "ablation"))
+    p.add_argument("--ablation-seeds", type=int, default=3)
+    p.add_argument("--jobs", type=int, default=2)
     args = p.parse_args()
+    ablation_seconds = train_ablation_teachers(args) if args.rl_bin else None
 
     chosen = {}
     for env, places, _ in ENVS:
@@ -161,6 +205,8 @@ def main():
 
     trace = os.path.join(args.out, "trace")
     cmd = [args.bin, "--seeds", str(args.seeds), "--ablation", "--out", args.out, "--trace", trace]
+    if args.rl_bin:
+        cmd += ["--ablation-dir", args.ablation_dir, "--ablation-seeds", str(args.ablation_seeds)]
     for env, _, flag in ENVS:
         cmd += [flag, chosen[env][0]["policy"]]
     os.makedirs(args.out, exist_ok=True)
@@ -179,7 +225,7 @@ def main():
     subprocess.run([sys.executable, os.path.join(ROOT, "examples", "plot_traffic_aware_distill.py"), "--trace", trace],
                    check=True)
     write_doc(chosen, os.path.join(args.out, "traffic_aware_distill.csv"), done.stdout.splitlines(),
-              "make reproduce-distill", seconds, args.seeds)
+              "make reproduce-distill", seconds, args.seeds, ablation_seconds, args.ablation_seeds)
 
 
 if __name__ == "__main__":
