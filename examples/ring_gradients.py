@@ -4,7 +4,7 @@ with the batched learner at FLOW's per-iteration budget (examples/figure_eight_r
 20 whole episodes per iteration, λ = 1), PPO and TRPO against DiffPPO and DiffTRPO with the
 symmetric and the uphill (along ∂r/∂a) perturbation, several seeds each.
 
-    examples/ring_gradients.py run  --bin build/release/examples/figure_eight_rl [--jobs 2] [--seeds 5]
+    examples/ring_gradients.py run  --bin build/release/examples/figure_eight_rl [--jobs 2] [--seeds 10]
     examples/ring_gradients.py plot [--out out/rl_ring]
 
 `run` skips runs whose .eval.csv exists (an interrupted sweep resumes), then calls `plot`, which
@@ -140,7 +140,7 @@ def main():
     for command in ("run", "plot"):
         p = sub.add_parser(command)
         p.add_argument("--out", default=os.path.join(ROOT, "out", "rl_ring"))
-        p.add_argument("--seeds", type=int, default=5)
+        p.add_argument("--seeds", type=int, default=10)
         if command == "run":
             p.add_argument("--bin", required=True)
             p.add_argument("--jobs", type=int, default=2)
