@@ -4,7 +4,7 @@
 /// `ppo_continuous_action` defaults, over any `Environment`; with `enhancement.enabled` it is
 /// the paper's DiffPPO (sample_enhancement.hpp). One iteration (`iterate`):
 ///
-///     collect T = 2048 steps, GAE (γ 0.99, λ 0.95), batch (+ perturbed samples)  — on_policy.hpp
+///     collect T = 2048 steps of B environments, GAE (γ 0.99, λ 0.95), batch (+ perturbed samples) — on_policy.hpp
 ///     for epoch = 1 … 10: shuffle the M batch samples; for each minibatch of 64:
 ///         ρ = exp(log π_θ(a|o) − log π_old(a|o)),   Â = (A − mean A)/(std A + 10⁻⁸) in the minibatch
 ///         L_π = −mean min(ρ Â, clip(ρ, 1 − 0.2, 1 + 0.2) Â) − c_H H(π)

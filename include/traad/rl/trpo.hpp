@@ -4,7 +4,7 @@
 /// Spinning Up implement it, over any `Environment`; with `enhancement.enabled` it is the
 /// paper's DiffTRPO (sample_enhancement.hpp). One iteration (`iterate`):
 ///
-///     collect T = 2048 steps, GAE, batch (+ perturbed samples)          — on_policy.hpp
+///     collect T = 2048 steps of B environments, GAE, batch (+ perturbed samples) — on_policy.hpp
 ///     L(θ) = mean_j ρ_j Â_j,  ρ_j = π_θ(a_j|o_j)/π_old(a_j|o_j),  Â normalised over the batch
 ///     g = ∇L(θ_old) = mean_j Â_j ∇log π(a_j|o_j)
 ///     x ≈ (F + c I)⁻¹ g by 10 conjugate-gradient steps, F the Fisher matrix on the rollout's
