@@ -14,11 +14,9 @@ import argparse
 import csv
 import math
 import os
-import subprocess
-import time
-from concurrent.futures import ThreadPoolExecutor
 
 from generated_section import replace_generated
+from sweep import run_commands
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STEPS = 153_600  # 75 iterations of 2048 steps (the learner runs whole iterations)
@@ -52,21 +50,9 @@ def jobs(seeds):
 def run(args):
     os.makedirs(args.out, exist_ok=True)
     todo = [j for j in jobs(args.seeds) if not os.path.exists(os.path.join(args.out, stem(*j) + ".eval.csv"))]
-    print(f"{len(todo)} runs to do, {args.jobs} at a time", flush=True)
-    start = time.time()
-
-    def one(job):
-        env, algo, delta, seed = job
-        cmd = [args.bin, "--env", env, "--algo", algo, "--delta", str(delta), "--seed", str(seed),
-               "--steps", str(STEPS), "--out", args.out, "--quiet"] + ENV_ARGS[env]
-        done = subprocess.run(cmd, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise RuntimeError(f"{' '.join(cmd)} failed:\n{done.stderr}")
-        print(f"[{time.time() - start:6.0f} s] {done.stdout.strip()}", flush=True)
-
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        list(pool.map(one, todo))
-    print(f"sweep took {time.time() - start:.0f} s", flush=True)
+    run_commands([(stem(*job), [args.bin, "--env", job[0], "--algo", job[1], "--delta", str(job[2]), "--seed",
+                                str(job[3]), "--steps", str(STEPS), "--out", args.out, "--quiet"] + ENV_ARGS[job[0]])
+                  for job in todo], args.jobs)
     plot(args)
 
 

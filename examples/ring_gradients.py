@@ -13,12 +13,10 @@ writes docs/img/ring_effect_of_gradients.png and the generated table of docs/rep
 import argparse
 import csv
 import os
-import subprocess
-import time
-from concurrent.futures import ThreadPoolExecutor
 
 from figure_eight_rl import filled, first_reaching, mean_std, read_curve, smoothed
 from generated_section import replace_generated
+from sweep import run_commands
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STEPS = 1_200_000  # 20 iterations of 20 episodes x 3000 steps
@@ -45,21 +43,9 @@ def run(args):
     os.makedirs(args.out, exist_ok=True)
     todo = [(a, d, u, s) for a, d, u in VARIANTS for s in range(1, args.seeds + 1)
             if not os.path.exists(os.path.join(args.out, stem(a, d, u, s) + ".eval.csv"))]
-    print(f"{len(todo)} runs to do, {args.jobs} at a time", flush=True)
-    start = time.time()
-
-    def one(job):
-        algo, delta, uphill, seed = job
-        cmd = [args.bin, "--algo", algo, "--delta", str(delta), "--seed", str(seed), "--steps", str(STEPS),
-               "--out", args.out] + ARGS + (["--uphill"] if uphill else [])
-        done = subprocess.run(cmd, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise RuntimeError(f"{' '.join(cmd)} failed:\n{done.stderr}")
-        print(f"[{time.time() - start:6.0f} s] {stem(*job)} done", flush=True)
-
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        list(pool.map(one, todo))
-    print(f"sweep took {time.time() - start:.0f} s", flush=True)
+    run_commands([(stem(*job), [args.bin, "--algo", job[0], "--delta", str(job[1]), "--seed", str(job[3]), "--steps",
+                                str(STEPS), "--out", args.out] + ARGS + (["--uphill"] if job[2] else []))
+                  for job in todo], args.jobs)
     plot(args)
 
 
