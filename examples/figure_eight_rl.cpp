@@ -32,7 +32,7 @@
 // writes DIR/<env>_<algo>_d<δ>_s<seed>.curve.csv (the learning curve, rl/progress.hpp),
 // .policy.txt (the trained policy, rl/policy_file.hpp) and .eval.csv (one row of evaluation
 // metrics, env/episode_metrics.hpp, averaged over 3 evaluation episodes whose seeds no training
-// episode used). `--env ring` runs the same on FLOW's "stabilizing the ring".
+// episode used, with the safety layers of the run). `--env ring` runs the same on FLOW's "stabilizing the ring".
 // examples/figure_eight_rl.py runs the whole sweep of docs/reproduction.md and plots it.
 // `--smoke` trains two iterations of 1024 steps per environment with short episodes (the CTest
 // smoke test).
@@ -314,13 +314,19 @@ int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& b
     }
     std::ofstream eval(o.out / (stem + ".eval.csv"));
     eval << "env,algo,delta,seed,steps,mean_speed,speed_std,mpg,gallons_per_km,jerk,return,collision,"
-            "idm_mean_speed,idm_speed_std,idm_mpg,idm_gallons_per_km,idm_return\n";
+            "idm_mean_speed,idm_speed_std,idm_mpg,idm_gallons_per_km,idm_return,safety\n";
+    // The safety layers the run used (the same on the IDM-only baseline).
+    const std::string gate = std::isnan(o.gate) ? "" : "gate " + std::to_string(o.gate).substr(0, 4);
+    const std::string safety = gate.empty() && !o.safe_speed ? "none"
+                               : gate.empty()                 ? "safe_speed"
+                               : o.safe_speed                 ? gate + " + safe_speed"
+                                                              : gate;
     char row[512];
-    std::snprintf(row, sizeof row, "%s,%s,%g,%llu,%zu,%.6f,%.6f,%.6f,%.8f,%.6f,%.6f,%d,%.6f,%.6f,%.6f,%.8f,%.6f\n",
+    std::snprintf(row, sizeof row, "%s,%s,%g,%llu,%zu,%.6f,%.6f,%.6f,%.8f,%.6f,%.6f,%d,%.6f,%.6f,%.6f,%.8f,%.6f,%s\n",
                   o.env.c_str(), o.algo.c_str(), o.delta, static_cast<unsigned long long>(o.seed), learner.core().env_steps(),
                   learned.mean_speed, learned.speed_std, learned.mpg, learned.gallons_per_km, learned.mean_jerk,
                   learned.episode_return, learned.collision ? 1 : 0, idm.mean_speed, idm.speed_std, idm.mpg,
-                  idm.gallons_per_km, idm.episode_return);
+                  idm.gallons_per_km, idm.episode_return, safety.c_str());
     eval << row;
     std::printf("%s, %zu steps; evaluation over %d episodes (mean of the episodes):\n", label.c_str(),
                 learner.core().env_steps(), episodes);
