@@ -8,7 +8,7 @@
 #   make validation      as test-sumo, then regenerate docs/validation.md and its figure
 #   make reproduce-rl    deps, Release build, the phase-1 sweeps of docs/reproduction.md (PPO/TRPO vs
 #                        DiffPPO/DiffTRPO: figure-eight and ring, 10 seeds -> out/rl/; the ring with
-#                        FLOW's preset, 5 seeds -> out/rl_ring/), JOBS at a time, figures and tables
+#                        FLOW's preset, 10 seeds -> out/rl_ring/), JOBS at a time, figures and tables
 #   make reproduce-distill  deps, Release build, phase 2 of docs/distillation.md from the sweeps'
 #                        teachers in RL_DIR and RING_DIR: table, ablation, speed figures
 #   make evaluate        deps, Release build of traad-evaluate, each examples/policies/<name>.policy.txt
