@@ -2,7 +2,7 @@
 /// \file
 /// Fuel models: the fuel rate g(v, a) of one vehicle in **gallons per second** from its speed v
 /// (m/s) and acceleration a (m/s²), with the hand-derived partials ∂g/∂v (gal/m) and ∂g/∂a
-/// (gal·s/m). Both are the fits FLOW ships (../shared/REFERENCES.md), road grade 0.
+/// (gal·s/m). Both are the fits FLOW ships (docs/objectives.md lists their constants), road grade 0.
 ///
 /// `PowerDemandFuel` — FLOW's power-demand model, Toyota Tacoma fit:
 ///

@@ -16,8 +16,8 @@
 ///
 /// `RewardScaler`: keeps the discounted return R ← γ R + r of the running episode (reset at an
 /// episode's end) and divides rewards by √(Var[R] + 10⁻⁸) — no mean is subtracted. Since the
-/// scaled reward is r/σ_R, its action gradient is scaled by the same factor (REFERENCES.md:
-/// "if rewards are scaled, scale ∂r/∂a by the same factor").
+/// scaled reward is r/σ_R, its action gradient is scaled by the same factor (the derivative of
+/// the scaled reward; docs/rl.md).
 
 #include <cmath>
 #include <cstddef>

@@ -55,7 +55,7 @@
 
 namespace traad {
 
-/// Settings shared by PPO and TRPO (defaults: CleanRL / SB3, REFERENCES.md).
+/// Settings shared by PPO and TRPO (defaults: CleanRL / SB3, docs/rl.md).
 struct OnPolicySettings {
     std::size_t total_steps = 1'024'000;        ///< environment steps of the whole run (all environments): 500 iterations
     std::size_t steps_per_update = 2048;        ///< T: steps per environment per iteration
