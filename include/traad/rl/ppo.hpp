@@ -215,7 +215,6 @@ private:
         const std::size_t count = (n + width - 1) / width;
         const auto p = core_.policy_parameters().size();
         const auto v = core_.critic_parameters().size();
-        chunks_.resize(std::max(chunks_.size(), count));
         chunks_.resize(count);
         for (std::size_t k = 0; k < count; ++k) {
             Chunk& c = chunks_[k];
