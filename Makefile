@@ -2,7 +2,8 @@
 #
 #   make demo            deps, Release build, run the ring_waves example from the repo root (-> out/),
 #                        then the committed trained ring policy against IDM only (spread, fuel)
-#   make test            deps, Release (-O2, assertions on) build of everything, ctest
+#   make test            deps + SUMO 1.15, Release (-O2, assertions on) build of everything, ctest
+#                        (the SUMO agreement included)
 #   make test-sanitize   deps, Debug -O1 build with ASan + UBSan, ctest
 #   make test-sumo       deps + SUMO 1.15, Release build, the SUMO agreement tests (ctest -L sumo)
 #   make validation      as test-sumo, then regenerate docs/validation.md and its figure
@@ -46,7 +47,7 @@ RING_DIR       ?= out/rl_ring
 .PHONY: help deps configure build demo test reproduce-rl reproduce-distill evaluate configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
 
 help:
-	@sed -n '3,19p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,20p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -68,6 +69,7 @@ demo: configure
 	  $$(cat examples/policies/$(DEMO_POLICY).args) --name $(DEMO_POLICY) --episodes 3 | /usr/bin/python3 examples/show_evaluation.py
 
 test: build
+	./scripts/install-deps.sh --sumo
 	$(CTEST) --test-dir $(BUILD) --output-on-failure -j $(JOBS) $(CTEST_ARGS)
 
 reproduce-rl: configure

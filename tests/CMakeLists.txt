@@ -6,6 +6,8 @@
 #                                  CONFIGURE_DEPENDS: a new file or folder needs no CMake edit.
 #   tests/support/doctest_main.cpp  the one doctest main, compiled once (object library).
 #   tests/support/*.hpp         shared helpers: #include "support/x.hpp" or "x.hpp".
+#   TRAAD_TESTS_DIR             defined in every family: this folder, where committed golden files
+#                               are read (tests/sumo/golden/ by tests/sumo_golden/, tests/peers/golden/).
 #   A folder named cvodes, or a test file whose name contains "cvodes", links traad::cvodes
 #   (skipped when traad::cvodes is not available).
 #   consumer_find_package / consumer_add_subdirectory  build tests/consumer/ against an
@@ -64,6 +66,8 @@ foreach(_family IN LISTS _traad_families)
     traad_doctest_main ${_libs} doctest::doctest traad_project_warnings traad_project_sanitize)
   target_include_directories(${_target} PRIVATE
     "${CMAKE_CURRENT_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/support")
+  # Committed data (golden files) is read from the source tree: TRAAD_TESTS_DIR "/sumo/golden/…".
+  target_compile_definitions(${_target} PRIVATE TRAAD_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 
   if(TRAAD_TEST_DISCOVERY)
     set(_props LABELS unit TIMEOUT 600)
@@ -137,6 +141,14 @@ endif()
 # skipped without SUMO): CTest runs the command-line simulator. Neither folder holds *.test.cpp,
 # so neither is a doctest family.
 # ---------------------------------------------------------------------------------------------
+# A test that needs python3 where python3 is missing is registered all the same: it prints why
+# and exits 77, which CTest reports as skipped, so it is never silently absent.
+#   traad_add_python_skip(<test name> "<what it checks>" [<more test properties>...])
+function(traad_add_python_skip name what)
+  add_test(NAME ${name} COMMAND sh -c "echo 'SKIP: python3 not found; ${what} needs it'; exit 77")
+  set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 ${ARGN})
+endfunction()
+
 if(TARGET traad-sim)
   add_subdirectory(traad_sim)
   add_subdirectory(sumo)

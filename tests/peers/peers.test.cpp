@@ -1,12 +1,18 @@
 // The benchmarks compare traad with the tools a user would pick instead; here those peers are
 // first checked to compute the same numbers. Eigen's AutoDiffScalar (coloured and dense) must
 // reproduce the Analytic step Jacobian to round-off; the state and the dense Jacobian are
-// written for bench/torch_agreement.py, which checks PyTorch's autograd on the same step.
+// written for bench/torch_agreement.py, which checks PyTorch's autograd on the same step. Where
+// PyTorch is not installed, the committed golden/torch_jacobian.csv (PyTorch 2.x's autograd
+// Jacobian of bench/torch_idm.py's step at golden/torch_state.csv, written by
+// `torch_agreement.py <dir> --golden tests/peers/golden`) holds the same check.
 
 #include <doctest/doctest.h>
 
 #include <cstddef>
 #include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -54,4 +60,41 @@ TEST_CASE("The state and Jacobian exported for the PyTorch agreement check") {
         for (Eigen::Index c = 0; c < D.cols(); ++c) jac << D(r, c) << (c + 1 < D.cols() ? ',' : '\n');
     CHECK(state.good());
     CHECK(jac.good());
+}
+
+TEST_CASE("traad's Analytic step Jacobian equals PyTorch autograd's committed one (golden/)") {
+    const std::string dir = std::string(TRAAD_TESTS_DIR) + "/peers/golden/";
+    std::ifstream state(dir + "torch_state.csv"), jac(dir + "torch_jacobian.csv");
+    REQUIRE(state.good());
+    REQUIRE(jac.good());
+    double ring_length = 0.0;
+    REQUIRE(static_cast<bool>(state >> ring_length));
+    traad::TrafficState<double> s;
+    double x = 0.0, v = 0.0;
+    char comma = 0;
+    while (state >> x >> comma >> v) {
+        s.x.push_back(x);
+        s.v.push_back(v);
+    }
+    REQUIRE(s.size() == 16);
+    std::vector<double> torch_entries;
+    std::string line;
+    while (std::getline(jac, line)) {
+        std::istringstream row(line);
+        std::string field;
+        while (std::getline(row, field, ',')) torch_entries.push_back(std::stod(field));
+    }
+    const std::size_t entries = 4 * s.size() * s.size();
+    REQUIRE(torch_entries.size() == entries);
+    // torch_idm.py orders the state [x1 v1 … xN vN], as StepJacobian::to_dense.
+    const traad::RingRoad ring{ring_length};
+    traad::StepJacobian<double> J;
+    traad::TrafficState<double> next;
+    traad::step(traad::Idm<>{traad::IdmParameters<>::flow_highway()}, ring, traad::ExplicitEuler{0.1}, s, 0.0, next,
+                J, traad::jacobian::Analytic{});
+    const Eigen::MatrixXd D = J.to_dense();
+    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> torch_j(
+        torch_entries.data(), D.rows(), D.cols());
+    CHECK((D - torch_j).cwiseAbs().maxCoeff() <= 1e-12 * traad::test::scale_of(D));
+    CHECK(torch_j.cwiseAbs().maxCoeff() > 0.5);  // the file holds the Jacobian, not zeros
 }

@@ -5,13 +5,11 @@
 # in the two simulators, so that case compares distributions: over 10 seeds each, the
 # time-averaged mean and standard deviation of the speeds (t >= 100 s) must agree within 1 %
 # (measured: about 0.004 % and 0.4 %, the replicas' standard errors about 0.002 % and 0.1 %).
-# Without `sumo` the script exits 77 and CTest reports the tests as skipped
-# (`make test-sumo` installs SUMO and runs them).
+# `make test` installs SUMO and runs them. Without `sumo` the script exits 77 and CTest reports
+# the tests as skipped, unless TRAAD_REQUIRE_SUMO=1 (.ci/run) makes that a failure; without
+# python3 they are registered as skipped. tests/sumo_golden/ replays SUMO's committed traces of
+# the sigma = 0 cases (golden/, written by `sumo_ring.py --golden`) without SUMO or python3.
 find_package(Python3 COMPONENTS Interpreter QUIET)
-if(NOT Python3_Interpreter_FOUND)
-  message(STATUS "traad: python3 not found; the SUMO agreement tests are not registered")
-  return()
-endif()
 
 # name | arguments of sumo_ring.py (separated by ^); K = max(1, int(0.1/stepping + 0.5))
 set(_cases
@@ -29,6 +27,10 @@ foreach(_case IN LISTS _cases)
   list(GET _fields 0 _name)
   list(GET _fields 1 _args)
   string(REPLACE "^" ";" _fields "${_args}")
+  if(NOT Python3_Interpreter_FOUND)
+    traad_add_python_skip(sumo_${_name} "the SUMO agreement" LABELS sumo)
+    continue()
+  endif()
   add_test(NAME sumo_${_name}
     COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/sumo_ring.py"
       --traad-sim "$<TARGET_FILE:traad-sim>" --work "${CMAKE_CURRENT_BINARY_DIR}/${_name}"

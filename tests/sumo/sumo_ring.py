@@ -14,7 +14,9 @@ Usage:
                [--relative-tolerance F] ...
 
 Exit status: 0 agreement within the tolerance, 1 disagreement or a failed run, 77 when `sumo`
-or `netconvert` is not installed (CTest's SKIP_RETURN_CODE; `make test-sumo` installs them).
+or `netconvert` is not installed (CTest's SKIP_RETURN_CODE; `make test` installs them), or 1
+then if the environment sets TRAAD_REQUIRE_SUMO=1 (as .ci/run does). `--golden FILE` also
+writes SUMO's trace of a sigma = 0 case for tests/sumo_golden/, which replays it without SUMO.
 
 The SUMO scenario is generated here: a ring of E straight-drawn edges of equal declared length
 (nodes on a circle, `--no-internal-links`, so vehicles pass from edge to edge with no junction
@@ -221,11 +223,41 @@ initial = initial.csv
     return ours, theirs, times, length, version, warnings
 
 
+GOLDEN_EVERY = 100  # steps between the states a golden file keeps
+
+
+def write_golden(path, command, model, stepping, steps, dt, length, version, initial, theirs, times):
+    """SUMO's trace of one σ = 0 case as a golden file that tests/sumo_golden/ replays without SUMO:
+    '#' comment lines, `key,value` lines (the ring, the time grid, the model's parameters), a
+    blank line, then `t,id,x,v` rows: at t = 0 the initial state both simulators start from, then
+    SUMO's FCD state every GOLDEN_EVERY steps (x unwrapped arc length, m; v m/s; 8 decimals)."""
+    params = PARAMS if model == "idm" else KRAUSS
+    lines = [f"# {version}: {command}",
+             f"# SUMO's FCD every {GOLDEN_EVERY} steps; regenerate with tests/sumo/sumo_ring.py ... --golden FILE",
+             f"model,{model}", f"length,{length!r}", f"dt,{dt!r}", f"steps,{steps}", f"every,{GOLDEN_EVERY}"]
+    if model == "idm":
+        lines.append(f"stepping,{stepping!r}")
+    lines += [f"{key},{value!r}" for key, value in params.items()]
+    lines += ["", "t,id,x,v"]
+    lines += [f"0,{vid},{x!r},{v!r}" for vid, x, v in initial]
+    for k in range(GOLDEN_EVERY, steps + 1, GOLDEN_EVERY):
+        t = times[k]
+        lines += [f"{t!r},{vid},{theirs[t][vid][0]:.8f},{theirs[t][vid][1]:.8f}" for vid, _, _ in initial]
+    pathlib.Path(path).write_text("\n".join(lines) + "\n")
+
+
 def run_case(traad_sim, work, model="idm", stepping=0.25, steps=3000, vehicles=22, length=260.0, edges=4,
-             speed=0.0, dt=0.1):
-    """Trace agreement (σ = 0): returns the comparison (dict) and the per-step maxima (list)."""
+             speed=0.0, dt=0.1, golden=None):
+    """Trace agreement (σ = 0): returns the comparison (dict) and the per-step maxima (list);
+    with `golden` (a path) also writes SUMO's trace as a golden file (write_golden)."""
     ours, theirs, times, length, version, warnings = simulate(traad_sim, work, model, stepping, steps, vehicles,
                                                               length, edges, speed, dt)
+    if golden:
+        argv = sys.argv[1:]
+        kept = [a for k, a in enumerate(argv) if a not in ("--traad-sim", "--work", "--golden")
+                and (k == 0 or argv[k - 1] not in ("--traad-sim", "--work", "--golden"))]
+        write_golden(golden, "sumo_ring.py " + " ".join(kept), model, stepping, steps, dt, length, version,
+                     initial_state(vehicles, length, speed), theirs, times)
     series = []
     stopped = sum(1 for t in times[1:] for vid in theirs[t] if theirs[t][vid][1] == 0.0)
     sq_x = sq_v = 0.0
@@ -330,13 +362,18 @@ def main() -> int:
     ap.add_argument("--work", default="sumo_ring_work")
     ap.add_argument("--json")
     ap.add_argument("--series")
+    ap.add_argument("--golden", help="also write SUMO's trace as a golden file (sigma = 0; tests/sumo_golden/)")
     args = ap.parse_args()
     if args.sigma > 0.0 and args.model != "krauss":
         ap.error("--sigma > 0 is for --model krauss (SUMO's IDM here has no dawdling)")
     missing = [tool for tool in ("sumo", "netconvert") if shutil.which(tool) is None]
     if missing:
+        if os.environ.get("TRAAD_REQUIRE_SUMO") == "1":
+            print(f"FAILED: {' and '.join(missing)} not found, and TRAAD_REQUIRE_SUMO=1 forbids skipping "
+                  f"(`make test` installs SUMO with `scripts/install-deps.sh --sumo`)")
+            return 1
         print(f"SKIP: {' and '.join(missing)} not found; install SUMO with `scripts/install-deps.sh --sumo` "
-              f"(or `make test-sumo`)")
+              f"(`make test` does)")
         return SKIP
     try:
         if args.sigma > 0.0:
@@ -345,7 +382,7 @@ def main() -> int:
             header = "t,traad_mean_v,traad_std_v,sumo_mean_v,sumo_std_v"
         else:
             result, series = run_case(args.traad_sim, args.work, args.model, args.stepping, args.steps,
-                                      args.vehicles, args.length, args.edges, args.speed)
+                                      args.vehicles, args.length, args.edges, args.speed, golden=args.golden)
             header = "t,max_abs_dx,max_abs_dv,mean_v,min_v,max_v"
     except RuntimeError as e:
         print(f"FAILED: {e}")

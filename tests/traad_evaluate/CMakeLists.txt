@@ -4,9 +4,12 @@
 #                          reductions, the derived seeds, the --json file, the same output on 2 threads
 #   traad_evaluate_errors  bad flags, values and policy files (bad/): exit status 2 and a message
 #                          naming the flag or the file (the cases are listed in check_evaluate.py)
+# Without python3 both are registered as skipped (traad_add_python_skip, tests/CMakeLists.txt).
 find_package(Python3 COMPONENTS Interpreter QUIET)
 if(NOT Python3_Interpreter_FOUND)
-  message(STATUS "traad: python3 not found; the traad-evaluate checks are not registered")
+  foreach(_name traad_evaluate_ring traad_evaluate_errors)
+    traad_add_python_skip(${_name} "check_evaluate.py" LABELS traad_evaluate)
+  endforeach()
   return()
 endif()
 set(_exe "$<TARGET_FILE:traad-evaluate>")
