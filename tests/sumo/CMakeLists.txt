@@ -36,6 +36,10 @@ foreach(_case IN LISTS _cases)
       --traad-sim "$<TARGET_FILE:traad-sim>" --work "${CMAKE_CURRENT_BINARY_DIR}/${_name}"
       --steps 3000 --tolerance 1e-5 ${_fields})
   set_tests_properties(sumo_${_name} PROPERTIES LABELS sumo SKIP_RETURN_CODE 77 TIMEOUT 600)
+  if(_name MATCHES "distribution")
+    # 20 runs (about a minute): started first under `ctest -j`, so it does not finish last.
+    set_tests_properties(sumo_${_name} PROPERTIES COST 1000)
+  endif()
   if(TRAAD_SANITIZE)
     set_tests_properties(sumo_${_name} PROPERTIES ENVIRONMENT "${TRAAD_SANITIZE_TEST_ENV}")
   endif()
