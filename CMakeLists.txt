@@ -9,6 +9,7 @@
 #   TRAAD_BUILD_EXAMPLES   [top level]  examples/*.cpp, each with a CTest smoke test (--smoke)
 #   TRAAD_BUILD_BENCHMARKS [OFF]        bench/*.cpp against Google Benchmark
 #   TRAAD_BUILD_TOOLS      [top level]  tools/: the traad-sim command-line simulator (installed)
+#   TRAAD_BUILD_PYTHON     [top level]  python/: the `traad` Python package (pybind11), its pytest suite
 #   TRAAD_WITH_CVODES      [ON if SUNDIALS is found]  define traad::cvodes
 #   TRAAD_SANITIZE         [OFF]        ASan + UBSan on tests and examples
 #   TRAAD_NATIVE           [OFF]        -march=native on benchmarks only
@@ -35,6 +36,7 @@ option(TRAAD_BUILD_TESTS "Build the traad tests" ${PROJECT_IS_TOP_LEVEL})
 option(TRAAD_BUILD_EXAMPLES "Build the traad examples (and their smoke tests)" ${PROJECT_IS_TOP_LEVEL})
 option(TRAAD_BUILD_BENCHMARKS "Build the traad benchmarks (needs Google Benchmark)" OFF)
 option(TRAAD_BUILD_TOOLS "Build the traad-sim command-line simulator" ${PROJECT_IS_TOP_LEVEL})
+option(TRAAD_BUILD_PYTHON "Build the traad Python package (python/; needs pybind11)" ${PROJECT_IS_TOP_LEVEL})
 option(TRAAD_SANITIZE "Build tests and examples with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(TRAAD_NATIVE "Compile benchmarks with -march=native" OFF)
 option(TRAAD_WERROR "Treat warnings as errors in traad's own tests, examples and benchmarks" ${PROJECT_IS_TOP_LEVEL})
@@ -156,6 +158,13 @@ endif()
 # ---------------------------------------------------------------------------------------------
 if(TRAAD_BUILD_TOOLS)
   add_subdirectory(tools)
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# The Python package (python/CMakeLists.txt): skipped, and said so, without pybind11.
+# ---------------------------------------------------------------------------------------------
+if(TRAAD_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 
 # ---------------------------------------------------------------------------------------------

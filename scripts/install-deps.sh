@@ -3,7 +3,7 @@
 # Idempotent: packages already present are not touched and apt is not called at all.
 # Works as root or through sudo.
 #
-#   scripts/install-deps.sh           build, test, demo and the C++ benchmarks
+#   scripts/install-deps.sh           build, test, demo and the C++ benchmarks (and the Python package)
 #   scripts/install-deps.sh --bench   also python3-torch, the PyTorch baseline of `make bench`
 #   scripts/install-deps.sh --sumo    also SUMO 1.15 (sumo, sumo-tools), for `make test-sumo`
 set -euo pipefail
@@ -12,6 +12,7 @@ packages=(
   g++ cmake ninja-build ccache make
   libeigen3-dev libsundials-dev doctest-dev libbenchmark-dev
   python3 python3-matplotlib python3-numpy
+  pybind11-dev python3-dev python3-pytest
 )
 for arg in "$@"; do
   case "$arg" in
