@@ -49,7 +49,7 @@ def write_case(work, steps):
     n = VEHICLES
     state = [(f"v{i}", round((n - 1 - i) * (length - BUNCHING) / n, 2), 0.0) for i in range(n)]
     laps = int((steps + 200) * DT * sumo_ring.PARAMS["v0"] / length) + 2
-    sumo_ring.write_scenario(work, state, offsets, DT, steps, 1.0, laps)
+    sumo_ring.write_scenario(work, state, offsets, DT, steps, sumo_ring.vtype_xml("idm", 1.0, 0.0), laps)
     # The same configuration without the FCD output and without an end time: TraCI drives it.
     (work / "ring.sumocfg").write_text(f"""<configuration>
   <input><net-file value="ring.net.xml"/><route-files value="ring.rou.xml"/></input>

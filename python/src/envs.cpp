@@ -1,7 +1,8 @@
 // Environments and vector environments for Python (the `traad._traad` module, module.cpp).
 //
-// Per environment E (RingEnv: FLOW's "stabilizing the ring"; FigureEightEnv: FLOW's figure-eight;
-// LaneEnv: the open lane behind a prescribed leader) two classes:
+// Per environment E (RingEnv: FLOW's "stabilizing the ring" with its reward; RingDesiredVelocityEnv:
+// the same ring with desired_velocity at each ring's equilibrium speed; FigureEightEnv: FLOW's
+// figure-eight; LaneEnv: the open lane behind a prescribed leader) two classes:
 //   <E>Core        one environment: reset(seed) -> observation, step(a) -> a dict of every
 //                  output (observation, reward, terminated, truncated and the info: state,
 //                  applied command, gate, fuel, ∂r/∂a, ∂s'/∂a, ∂o'/∂a), copies of small arrays;
@@ -98,19 +99,29 @@ double road_length(const Env& env) {
         return std::numeric_limits<double>::quiet_NaN();  // an open lane has no length
 }
 
-template <class Env, class Scenario>
-void bind_env(py::module_& m, const char* name, const char* doc) {
+// The environment of a scenario with its reward: Env{scenario} (the reward's defaults) unless
+// a factory says otherwise.
+template <class Env>
+struct DefaultReward {
+    template <class Scenario>
+    Env operator()(Scenario sc) const {
+        return Env{std::move(sc)};
+    }
+};
+
+template <class Env, class Scenario, class Make = DefaultReward<Env>>
+void bind_env(py::module_& m, const char* name, const char* doc, Make make = {}) {
     using Vector = traad::VectorEnv<Env>;
-    const auto options = [](std::optional<std::size_t> horizon, std::optional<std::size_t> warmup,
-                            std::optional<double> noise, std::optional<double> gate, bool safe_speed) {
+    const auto options = [make](std::optional<std::size_t> horizon, std::optional<std::size_t> warmup,
+                                std::optional<double> noise, std::optional<double> gate, bool safe_speed) {
         Scenario defaults;  // default-initialised: FigureEight's constructor is explicit
-        return Options{horizon, warmup, noise, gate, safe_speed}.apply(std::move(defaults));
+        return make(Options{horizon, warmup, noise, gate, safe_speed}.apply(std::move(defaults)));
     };
 
     py::class_<Env>(m, (std::string(name) + "Core").c_str(), doc)
         .def(py::init([options](std::optional<std::size_t> horizon, std::optional<std::size_t> warmup,
                                 std::optional<double> noise, std::optional<double> gate, bool safe_speed) {
-                 return Env{options(horizon, warmup, noise, gate, safe_speed)};
+                 return options(horizon, warmup, noise, gate, safe_speed);
              }),
              py::arg("horizon") = py::none(), py::arg("warmup_steps") = py::none(), py::arg("noise") = py::none(),
              py::arg("gate") = py::none(), py::arg("safe_speed") = false)
@@ -133,7 +144,7 @@ void bind_env(py::module_& m, const char* name, const char* doc) {
         .def(py::init([options](std::size_t count, std::uint64_t seed, std::size_t threads,
                                 std::optional<std::size_t> horizon, std::optional<std::size_t> warmup,
                                 std::optional<double> noise, std::optional<double> gate, bool safe_speed) {
-                 return new Vector{Env{options(horizon, warmup, noise, gate, safe_speed)}, count, seed, threads};
+                 return new Vector{options(horizon, warmup, noise, gate, safe_speed), count, seed, threads};
              }),
              py::arg("count"), py::arg("seed"), py::arg("threads") = 1, py::arg("horizon") = py::none(),
              py::arg("warmup_steps") = py::none(), py::arg("noise") = py::none(), py::arg("gate") = py::none(),
@@ -154,6 +165,7 @@ void bind_env(py::module_& m, const char* name, const char* doc) {
         .def_property_readonly("size", &Vector::size)
         .def_property_readonly("threads", &Vector::threads)
         .def_property_readonly("observation_size", &Vector::observation_size)
+        .def_property_readonly("horizon", [](const Vector& v) { return v.env(0).settings().horizon; })
         .def_property_readonly("action_low", [](const Vector& v) { return v.action_bounds().low; })
         .def_property_readonly("action_high", [](const Vector& v) { return v.action_bounds().high; })
         .def("episodes_started", &Vector::episodes_started, py::arg("b"))
@@ -209,6 +221,12 @@ void bind_envs(py::module_& m) {
     bind_env<traad::RingEnv<>, traad::RingScenario>(
         m, "RingEnv",
         "FLOW's 'stabilizing the ring': 21 noisy IDM humans + 1 controlled vehicle, ring length drawn per episode");
+    bind_env<traad::RingEnv<traad::DesiredVelocity>, traad::RingScenario>(
+        m, "RingDesiredVelocityEnv",
+        "FLOW's ring with desired_velocity at each episode's ring equilibrium speed (DesiredVelocity::ring_equilibrium)",
+        [](traad::RingScenario sc) {
+            return traad::RingEnv<traad::DesiredVelocity>{std::move(sc), traad::DesiredVelocity::ring_equilibrium()};
+        });
     bind_env<traad::FigureEightEnv<traad::FigureEight>, traad::FigureEightScenario<traad::FigureEight>>(
         m, "FigureEightEnv", "FLOW's figure-eight: 13 noisy IDM humans + 1 controlled vehicle, desired_velocity");
     bind_env<traad::LaneEnv<>, traad::LaneScenario>(

@@ -131,10 +131,24 @@ class _TraadEnv(_EnvBase):
         pass
 
 
+_RING_REWARDS = {"wave_attenuation": "RingEnv", "desired_velocity": "RingDesiredVelocityEnv"}
+
+
+def _ring_core(reward, suffix):
+    if reward not in _RING_REWARDS:
+        raise ValueError(f"reward = {reward!r}: expected one of {sorted(_RING_REWARDS)}")
+    return getattr(_traad, _RING_REWARDS[reward] + suffix)
+
+
 class RingEnv(_TraadEnv):
     """FLOW's "stabilizing the ring": 21 noisy IDM humans and one controlled vehicle, ring
-    length drawn per episode in [220, 270] m, 750 warm-up steps, horizon 3000, a in [−1, 1]."""
-    _core_type = _traad.RingEnvCore
+    length drawn per episode in [220, 270] m, 750 warm-up steps, horizon 3000, a in [−1, 1].
+    reward="wave_attenuation" (FLOW's, the default) or "desired_velocity" (FLOW's
+    desired_velocity at each episode's ring equilibrium speed)."""
+
+    def __init__(self, render_mode=None, reward="wave_attenuation", **options):
+        self._core_type = _ring_core(reward, "Core")
+        super().__init__(render_mode=render_mode, **options)
 
 
 class FigureEightEnv(_TraadEnv):
@@ -204,8 +218,11 @@ class _TraadVectorEnv(_VectorBase):
 
 
 class RingVectorEnv(_TraadVectorEnv):
-    """B copies of RingEnv stepped in lockstep."""
-    _core_type = _traad.RingEnvVectorCore
+    """B copies of RingEnv stepped in lockstep (the same `reward` choice)."""
+
+    def __init__(self, num_envs, seed=0, threads=1, reward="wave_attenuation", **options):
+        self._core_type = _ring_core(reward, "VectorCore")
+        super().__init__(num_envs, seed=seed, threads=threads, **options)
 
 
 class FigureEightVectorEnv(_TraadVectorEnv):

@@ -1,13 +1,16 @@
 """The traad Python package's environments: Gymnasium's API, the exact gradients against
 central differences, vector environments against single ones, auto-reset, zero-copy views,
 and bad input. Run by CTest as python_tests (python/CMakeLists.txt)."""
+from functools import partial
+
 import numpy as np
 import pytest
 
 import traad
 
-ENVS = [(traad.RingEnv, traad.RingVectorEnv), (traad.FigureEightEnv, traad.FigureEightVectorEnv),
-        (traad.LaneEnv, traad.LaneVectorEnv)]
+ENVS = [(traad.RingEnv, traad.RingVectorEnv),
+        (partial(traad.RingEnv, reward="desired_velocity"), partial(traad.RingVectorEnv, reward="desired_velocity")),
+        (traad.FigureEightEnv, traad.FigureEightVectorEnv), (traad.LaneEnv, traad.LaneVectorEnv)]
 
 
 @pytest.mark.parametrize("single,_", ENVS)
@@ -143,6 +146,8 @@ def test_bad_input_raises_with_the_cpp_message():
         traad.RingVectorEnv(num_envs=0, seed=1)
     with pytest.raises(ValueError, match="render_mode"):
         traad.RingEnv(render_mode="human")
+    with pytest.raises(ValueError, match="reward = 'speed'"):
+        traad.RingEnv(reward="speed")
 
 
 def test_gymnasium_registration_when_installed():
