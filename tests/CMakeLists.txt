@@ -111,6 +111,17 @@ if(TRAAD_INSTALL)
       "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_find_package"
       -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake")
   set_tests_properties(consumer_find_package PROPERTIES LABELS consumer TIMEOUT 300)
+  # The headers-only install of README: a fresh tree configured without tests and examples
+  # (the tools left on) and installed without building anything; the consumer is configured
+  # against it (find_package), not built (consumer_find_package compiles against the same headers).
+  add_test(NAME consumer_find_package_unbuilt
+    COMMAND "${CMAKE_COMMAND}" ${_traad_consumer_args} -DWITH_CVODES=OFF -DCONFIGURE_ONLY=ON
+      -DMODE=find_package
+      "-DTRAAD_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+      "-DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer"
+      "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_find_package_unbuilt"
+      -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake")
+  set_tests_properties(consumer_find_package_unbuilt PROPERTIES LABELS consumer TIMEOUT 300)
 endif()
 
 add_test(NAME consumer_add_subdirectory

@@ -8,6 +8,8 @@ target_link_libraries(traad-sim PRIVATE traad::traad traad_project_warnings traa
 add_executable(traad-evaluate traad_evaluate.cpp)
 target_link_libraries(traad-evaluate PRIVATE traad::traad traad_project_warnings traad_project_sanitize)
 
+# OPTIONAL: `cmake --install` on a tree that was configured but not built (the headers and the
+# package config only, README "Installing") installs without the tools instead of failing.
 if(TRAAD_INSTALL)
-  install(TARGETS traad-sim traad-evaluate RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
+  install(TARGETS traad-sim traad-evaluate RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}" OPTIONAL)
 endif()

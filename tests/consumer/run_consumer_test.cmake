@@ -2,7 +2,11 @@
 #
 #   MODE=find_package      install TRAAD_BUILD_DIR into WORK_DIR/prefix, then configure
 #                          SOURCE_DIR (tests/consumer) with CMAKE_PREFIX_PATH=WORK_DIR/prefix
-#                          and check that traad_DIR really is inside that prefix.
+#                          and check that traad_DIR really is inside that prefix. With
+#                          TRAAD_SOURCE_DIR instead of TRAAD_BUILD_DIR: first configure that
+#                          source tree without tests, examples and the Python package, and
+#                          install it unbuilt (README's headers-only install).
+# CONFIGURE_ONLY=ON: stop after configuring the consumer (find_package resolved in the prefix).
 #   MODE=add_subdirectory  configure SOURCE_DIR (tests/consumer_subdir), which adds the repo.
 # Common: GENERATOR, CXX_COMPILER, and optional MAKE_PROGRAM, COMPILER_LAUNCHER, BUILD_TYPE,
 # WITH_CVODES (ON: also build and run app_cvodes).
@@ -37,6 +41,12 @@ if(NOT "${COMPILER_LAUNCHER}" STREQUAL "")
 endif()
 
 if(MODE STREQUAL "find_package")
+  if(DEFINED TRAAD_SOURCE_DIR)
+    set(TRAAD_BUILD_DIR "${WORK_DIR}/traad")
+    traad_run("configure traad" "${CMAKE_COMMAND}" -S "${TRAAD_SOURCE_DIR}" -B "${TRAAD_BUILD_DIR}" -G "${GENERATOR}"
+      "-DCMAKE_CXX_COMPILER=${CXX_COMPILER}" ${_config_args}
+      -DTRAAD_BUILD_TESTS=OFF -DTRAAD_BUILD_EXAMPLES=OFF -DTRAAD_BUILD_PYTHON=OFF)
+  endif()
   if(NOT DEFINED TRAAD_BUILD_DIR)
     message(FATAL_ERROR "run_consumer_test.cmake: TRAAD_BUILD_DIR is not set")
   endif()
@@ -83,6 +93,9 @@ if(MODE STREQUAL "find_package")
   endif()
 endif()
 
+if(CONFIGURE_ONLY)
+  return()
+endif()
 traad_run(build "${CMAKE_COMMAND}" --build "${_build}" ${_build_args})
 
 set(_apps app)
