@@ -3,6 +3,7 @@
 # Targets for consumers
 #   traad::traad   INTERFACE: include/, C++20, Eigen3::Eigen.
 #   traad::cvodes  INTERFACE: traad::traad + SUNDIALS CVODES (only when TRAAD_WITH_CVODES).
+#   traad::mpi     INTERFACE: traad::traad + MPI (only when TRAAD_WITH_MPI): include/traad/mpi/.
 #
 # Options (defaults in brackets)
 #   TRAAD_BUILD_TESTS      [top level]  doctest executables tests/<family>/ + consumer tests
@@ -11,6 +12,7 @@
 #   TRAAD_BUILD_TOOLS      [top level]  tools/: the traad-sim command-line simulator (installed)
 #   TRAAD_BUILD_PYTHON     [top level]  python/: the `traad` Python package (pybind11), its pytest suite
 #   TRAAD_WITH_CVODES      [ON if SUNDIALS is found]  define traad::cvodes
+#   TRAAD_WITH_MPI         [ON if MPI is found]       define traad::mpi, traad-sweep, the mpi tests
 #   TRAAD_SANITIZE         [OFF]        ASan + UBSan on tests and examples
 #   TRAAD_NATIVE           [OFF]        -march=native on benchmarks only
 #   TRAAD_WERROR           [top level]  -Werror on project-built targets
@@ -116,6 +118,35 @@ if(TRAAD_WITH_CVODES)
   endif()
 else()
   message(STATUS "traad: traad::cvodes disabled (SUNDIALS not found or TRAAD_WITH_CVODES=OFF)")
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# traad::mpi (MPI, e.g. Debian's OpenMPI: libopenmpi-dev, openmpi-bin; docs/mpi.md): the
+# data-parallel learners' reducer (include/traad/mpi/) and, with the tools, traad-sweep.
+# ---------------------------------------------------------------------------------------------
+if(NOT DEFINED TRAAD_WITH_MPI OR TRAAD_WITH_MPI)
+  if(NOT TARGET MPI::MPI_CXX)
+    find_package(MPI QUIET COMPONENTS CXX)
+  endif()
+endif()
+set(_traad_have_mpi OFF)
+if(TARGET MPI::MPI_CXX)
+  set(_traad_have_mpi ON)
+endif()
+option(TRAAD_WITH_MPI "Provide traad::mpi (needs MPI's C++ compiler wrapper libraries)" ${_traad_have_mpi})
+if(TRAAD_WITH_MPI)
+  if(NOT _traad_have_mpi)
+    message(FATAL_ERROR
+      "traad: TRAAD_WITH_MPI is ON but MPI (target MPI::MPI_CXX) was not found. Install "
+      "libopenmpi-dev and openmpi-bin, or configure with -DTRAAD_WITH_MPI=OFF.")
+  endif()
+  add_library(traad_mpi INTERFACE)
+  add_library(traad::mpi ALIAS traad_mpi)
+  set_target_properties(traad_mpi PROPERTIES EXPORT_NAME mpi)
+  target_link_libraries(traad_mpi INTERFACE traad MPI::MPI_CXX)
+  message(STATUS "traad: traad::mpi enabled (MPI ${MPI_CXX_VERSION}, ${MPIEXEC_EXECUTABLE})")
+else()
+  message(STATUS "traad: traad::mpi disabled (MPI not found or TRAAD_WITH_MPI=OFF)")
 endif()
 
 # ---------------------------------------------------------------------------------------------
@@ -276,6 +307,16 @@ if(TRAAD_INSTALL)
     install(EXPORT traadCvodesTargets
       NAMESPACE traad::
       FILE traadCvodesTargets.cmake
+      DESTINATION "${TRAAD_INSTALL_CMAKEDIR}")
+  endif()
+
+  set(TRAAD_MPI_INSTALLED OFF)
+  if(TARGET traad_mpi)
+    set(TRAAD_MPI_INSTALLED ON)
+    install(TARGETS traad_mpi EXPORT traadMpiTargets)
+    install(EXPORT traadMpiTargets
+      NAMESPACE traad::
+      FILE traadMpiTargets.cmake
       DESTINATION "${TRAAD_INSTALL_CMAKEDIR}")
   endif()
 

@@ -4,11 +4,13 @@ figure-eight (10 seeds each) and on the ring, run with examples/figure_eight_rl,
 "effect of gradients for on-policy learning" and the tables.
 
     examples/figure_eight_rl.py run  --bin build/release/examples/figure_eight_rl [--jobs 2] [--seeds 10]
+                                     [--mpi K [--sweep-bin build/release/tools/traad-sweep]]
     examples/figure_eight_rl.py plot [--out out/rl]
 
 `run` skips runs whose .eval.csv already exists (so an interrupted sweep resumes) and then
-calls `plot`. `plot` writes docs/img/effect_of_gradients.png and the generated part of
-docs/reproduction.md (between the markers).
+calls `plot`; `--mpi K` runs them as `mpirun -n K traad-sweep OUT/sweep.txt` instead (docs/mpi.md).
+`plot` writes docs/img/effect_of_gradients.png and the generated part of docs/reproduction.md
+(between the markers).
 """
 import argparse
 import csv
@@ -16,7 +18,7 @@ import math
 import os
 
 from generated_section import replace_generated
-from sweep import run_commands
+from sweep import add_mpi_arguments, run_commands
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STEPS = 153_600  # 75 iterations of 2048 steps (the learner runs whole iterations)
@@ -52,7 +54,8 @@ def run(args):
     todo = [j for j in jobs(args.seeds) if not os.path.exists(os.path.join(args.out, stem(*j) + ".eval.csv"))]
     run_commands([(stem(*job), [args.bin, "--env", job[0], "--algo", job[1], "--delta", str(job[2]), "--seed",
                                 str(job[3]), "--steps", str(STEPS), "--out", args.out, "--quiet"] + ENV_ARGS[job[0]])
-                  for job in todo], args.jobs)
+                  for job in todo], args.jobs, args.mpi, args.sweep_bin,
+                 os.path.join(args.out, "sweep.txt"), args.mpirun)
     plot(args)
 
 
@@ -198,6 +201,7 @@ def main():
     p.add_argument("--out", default=os.path.join(ROOT, "out", "rl"))
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--seeds", type=int, default=10)
+    add_mpi_arguments(p)
     args = p.parse_args()
     run(args) if args.command == "run" else plot(args)
 

@@ -5,10 +5,12 @@ with the batched learner at FLOW's per-iteration budget (examples/figure_eight_r
 symmetric and the uphill (along ∂r/∂a) perturbation, several seeds each.
 
     examples/ring_gradients.py run  --bin build/release/examples/figure_eight_rl [--jobs 2] [--seeds 10]
+                                    [--mpi K [--sweep-bin build/release/tools/traad-sweep]]
     examples/ring_gradients.py plot [--out out/rl_ring]
 
 `run` skips runs whose .eval.csv exists (an interrupted sweep resumes), then calls `plot`, which
 writes docs/img/ring_effect_of_gradients.png and the generated table of docs/reproduction.md.
+`--mpi K` runs the training runs as `mpirun -n K traad-sweep OUT/sweep.txt` (docs/mpi.md).
 """
 import argparse
 import csv
@@ -16,7 +18,7 @@ import os
 
 from figure_eight_rl import filled, first_reaching, mean_std, read_curve, smoothed
 from generated_section import replace_generated
-from sweep import run_commands
+from sweep import add_mpi_arguments, run_commands
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STEPS = 1_200_000  # 20 iterations of 20 episodes x 3000 steps
@@ -45,7 +47,7 @@ def run(args):
             if not os.path.exists(os.path.join(args.out, stem(a, d, u, s) + ".eval.csv"))]
     run_commands([(stem(*job), [args.bin, "--algo", job[0], "--delta", str(job[1]), "--seed", str(job[3]), "--steps",
                                 str(STEPS), "--out", args.out] + ARGS + (["--uphill"] if job[2] else []))
-                  for job in todo], args.jobs)
+                  for job in todo], args.jobs, args.mpi, args.sweep_bin, os.path.join(args.out, "sweep.txt"), args.mpirun)
     plot(args)
 
 
@@ -130,6 +132,7 @@ def main():
         if command == "run":
             p.add_argument("--bin", required=True)
             p.add_argument("--jobs", type=int, default=2)
+            add_mpi_arguments(p)
     args = parser.parse_args()
     run(args) if args.command == "run" else plot(args)
 

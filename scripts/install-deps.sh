@@ -13,6 +13,7 @@ packages=(
   libeigen3-dev libsundials-dev doctest-dev libbenchmark-dev
   python3 python3-matplotlib python3-numpy
   pybind11-dev python3-dev python3-pytest
+  openmpi-bin libopenmpi-dev
 )
 for arg in "$@"; do
   case "$arg" in

@@ -169,3 +169,9 @@ endif()
 if(TARGET traad-evaluate)
   add_subdirectory(traad_evaluate)
 endif()
+
+# MPI (tests/mpi/, label mpi; only with traad::mpi): traad-sweep and the data-parallel learner
+# under mpirun -n 2 (docs/mpi.md).
+if(TARGET traad::mpi)
+  add_subdirectory(mpi)
+endif()
