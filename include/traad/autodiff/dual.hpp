@@ -679,6 +679,13 @@ constexpr Dual<T, K> max(const S& s, const Dual<T, K>& b) {
     return detail::dual_select(b > s, Dual<T, K>(s), b);
 }
 
+/// The integrators' speed clip (`detail::clip_at_zero`): Dual(0) if value(v) <= 0 (ties
+/// clipped), else v; a NaN value is kept, derivatives included.
+template <class T, int K>
+constexpr Dual<T, K> speed_clip(const Dual<T, K>& v) {
+    return detail::dual_select(!(value_of(v) <= 0.0), Dual<T, K>(T(0.0)), v);
+}
+
 /// b if b < a, else a (ties and NaN comparisons keep the first argument, derivatives included).
 // min(a + uε, b + wε) = b + wε if b < a, else a + uε
 template <class T, int K>

@@ -11,6 +11,7 @@
 
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -39,16 +40,30 @@ private:
     double time_;
 };
 
-/// A non-finite number appeared where the input was finite.
+/// A non-finite number appeared where the input was finite. Raised by a step check with the
+/// vehicle and the time; `vehicle()` is `no_vehicle` and `time()` NaN when it names neither.
 class NumericalError : public std::runtime_error {
 public:
+    static constexpr std::size_t no_vehicle = static_cast<std::size_t>(-1);
+
     using std::runtime_error::runtime_error;
+    NumericalError(const std::string& what, std::size_t vehicle, double time)
+        : std::runtime_error(what), vehicle_(vehicle), time_(time) {}
+    /// Index of the vehicle whose position or speed is not finite, or `no_vehicle`.
+    std::size_t vehicle() const noexcept { return vehicle_; }
+    /// Simulated time of the state that holds the non-finite number (s), or NaN.
+    double time() const noexcept { return time_; }
+
+private:
+    std::size_t vehicle_ = no_vehicle;
+    double time_ = std::numeric_limits<double>::quiet_NaN();
 };
 
 namespace detail {
 
-/// Formats a number with full precision for error messages.
+/// Formats a number with full precision for error messages ("nan" for any NaN, whatever its sign bit).
 inline std::string format_number(double value) {
+    if (std::isnan(value)) return "nan";
     std::ostringstream out;
     out.precision(17);
     out << value;

@@ -57,6 +57,24 @@ S max_of(const S& a, const S& b) {
     }
 }
 
+/// The integrators' speed clip max(0, v) with the kink rule of `max_of(0, v)` (ties, v = 0,
+/// take the clipped branch: value and derivatives 0), except that a NaN stays NaN: `max_of(0,
+/// NaN)` is 0, which would turn a NaN acceleration into a standing vehicle and hide it from the
+/// step checks. Duals go through `speed_clip` (autodiff/dual.hpp, found by argument-dependent
+/// lookup), a select of values that keeps loops over duals vectorisable.
+template <class S>
+S clip_at_zero(const S& v) {
+    if constexpr (std::is_arithmetic_v<S>) {
+        return v <= S(0.0) ? S(0.0) : v;
+    } else if constexpr (requires { speed_clip(v); }) {
+        return speed_clip(v);
+    } else {  // a foreign scalar (Eigen's AutoDiffScalar)
+        using std::max;
+        const S clipped = max(S(0.0), v);
+        return v != v ? S(v) : clipped;
+    }
+}
+
 /// The largest magnitude below which a double can still have a fractional part (2^52).
 inline constexpr double max_fractional_double = 4503599627370496.0;
 

@@ -70,13 +70,21 @@ struct TrafficState {
     }
 };
 
+/// Throws InvalidArgument unless the state's two arrays have the same length (`x` and `v` are
+/// public, so a caller can resize one alone). One comparison: the public entry points that read
+/// a state (`step`, the roads' `leaders`, the integrators' `advance`) call it on every step.
+template <class T>
+void require_consistent_sizes(const TrafficState<T>& s, std::string_view context) {
+    if (s.x.size() != s.v.size()) [[unlikely]]
+        detail::throw_invalid(context, "state.v.size()", static_cast<double>(s.v.size()),
+                              "state.x.size() = " + std::to_string(s.x.size()) + " (one speed per position)");
+}
+
 /// Throws InvalidArgument unless the state has at least one vehicle, finite positions and
 /// finite, non-negative speeds. Ordering and overlap depend on the road (see `Road::validate`).
 template <class T>
 void validate_values(const TrafficState<T>& s, std::string_view context) {
-    if (s.x.size() != s.v.size())
-        detail::throw_invalid(context, "state.v.size()", static_cast<double>(s.v.size()),
-                              "state.x.size() = " + std::to_string(s.x.size()));
+    require_consistent_sizes(s, context);
     if (s.size() == 0) detail::throw_invalid(context, "number of vehicles", 0.0, "at least 1");
     for (std::size_t i = 0; i < s.size(); ++i) {
         const double xi = value_of(s.x[i]);

@@ -5,7 +5,10 @@
 ///     x'_i = x_i + v_i dt,     v'_i = max(0, v_i + a_i dt),   a_i = a(v_i, v_L, s_i)
 ///
 /// Its step Jacobian (docs/jacobians.md) is I + dt·J_f on unclipped rows; where the clip is
-/// active (v_i + a_i dt <= 0, ties included) the v'-row is zero, as in the paper:
+/// active (v_i + a_i dt <= 0, ties included) the v'-row is exactly zero, as in the paper, even
+/// where the model's partials are infinite (a gap of exactly 0: a = −∞, clipped), so `Analytic`
+/// and `Dual` agree there. A NaN acceleration is not clipped: v' (and its row) is NaN, for the
+/// step checks of `Simulation` and `Rollout` to report (`check_no_collision`):
 ///
 ///     self   [1, dt; −dt ∂a/∂s, 1 + dt ∂a/∂v]      leader [0, 0; dt ∂a/∂s, dt ∂a/∂v_L]
 ///
@@ -48,7 +51,7 @@ public:
         const S a = kernel.acceleration(v, v_lead, S(spacing - kernel.length));
         // S(...) and S(0.0), never S{}: expression-template scalars (Eigen's AutoDiffScalar) must
         // not leak out, and their default constructor leaves the value uninitialised.
-        return {S(x + v * dt_), detail::max_of(S(0.0), S(v + a * dt_))};  // ties keep the clipped branch
+        return {S(x + v * dt_), detail::clip_at_zero(S(v + a * dt_))};  // ties clipped, NaN kept
     }
 
     /// One step from `in` at time t (s) into `out`, for any scalar S (double or a dual).
@@ -86,7 +89,7 @@ public:
                 for (std::size_t i = 0; i < n; ++i) {
                     const auto ri = static_cast<Eigen::Index>(i);
                     const double gap = spacing[i] - len;
-                    if (!(v[i] + kernel.acceleration(v[i], v_lead[i], gap) * dt > 0.0)) {
+                    if (v[i] + kernel.acceleration(v[i], v_lead[i], gap) * dt <= 0.0) {  // clipped (NaN is not)
                         params->dv.row(ri).setZero();
                         continue;
                     }
@@ -112,12 +115,13 @@ private:
         for (std::size_t i = 0; i < n; ++i) {
             const auto p = kernel.partials(v[i], v_lead[i], spacing[i] - len);
             const double v_new = v[i] + p.acceleration * dt;
-            const bool live = v_new > 0.0;  // the clip: v' = max(0, v_new), ties clipped
-            const double g = live ? dt : 0.0;
-            jvx[i] = -g * p.d_gap;
+            // The clip: v' = max(0, v_new), ties clipped, a NaN kept (`detail::clip_at_zero`).
+            // Clipped entries are selected, not multiplied by 0: 0·∞ (a gap of 0) would be NaN.
+            const bool live = !(v_new <= 0.0);
+            jvx[i] = live ? -dt * p.d_gap : 0.0;
             jvv[i] = live ? 1.0 + dt * p.d_speed : 0.0;
-            jlvx[i] = g * p.d_gap;
-            jlvv[i] = g * p.d_leader_speed;
+            jlvx[i] = live ? dt * p.d_gap : 0.0;
+            jlvv[i] = live ? dt * p.d_leader_speed : 0.0;
             v_out[i] = live ? v_new : 0.0;
         }
     }

@@ -297,9 +297,9 @@ private:
         const double sixth = dt / 6.0;
         for (std::size_t i = 0; i < n; ++i) {
             const S v_new = in.v[i] + sixth * ws.sum_v[i];
-            if constexpr (Record) lin->clipped[i] = v_new > 0.0 ? 0 : 1;  // ties clipped
+            if constexpr (Record) lin->clipped[i] = v_new <= 0.0 ? 1 : 0;  // ties clipped, NaN kept
             out.x[i] = in.x[i] + sixth * ws.sum_x[i];
-            out.v[i] = detail::max_of(S{}, v_new);
+            out.v[i] = detail::clip_at_zero(v_new);
         }
     }
 

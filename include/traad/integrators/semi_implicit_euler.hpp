@@ -50,7 +50,7 @@ public:
     VehicleUpdate<S> vehicle_step(const Kernel& kernel, const S& x, const S& v, const S& spacing,
                                   const S& v_lead) const {
         const S a = kernel.acceleration(v, v_lead, S(spacing - kernel.length));
-        const S v_new = detail::max_of(S{}, v + a * dt_);  // ties keep the clipped branch
+        const S v_new = detail::clip_at_zero(S(v + a * dt_));  // ties clipped, NaN kept
         return {x + v_new * dt_, v_new};
     }
 
@@ -88,7 +88,7 @@ public:
                 for (std::size_t i = 0; i < n; ++i) {
                     const auto ri = static_cast<Eigen::Index>(i);
                     const double gap = spacing[i] - len;
-                    if (!(v[i] + kernel.acceleration(v[i], v_lead[i], gap) * dt > 0.0)) {
+                    if (v[i] + kernel.acceleration(v[i], v_lead[i], gap) * dt <= 0.0) {  // clipped (NaN is not)
                         params->dx.row(ri).setZero();
                         params->dv.row(ri).setZero();
                         continue;
@@ -118,13 +118,13 @@ private:
         for (std::size_t i = 0; i < n; ++i) {
             const auto p = kernel.partials(v[i], v_lead[i], spacing[i] - len);
             const double v_new = v[i] + p.acceleration * dt;
-            const bool live = v_new > 0.0;  // the clip: v' = max(0, v_new), ties clipped
-            const double g = live ? dt : 0.0;
+            // The clip: v' = max(0, v_new), ties clipped, a NaN kept; clipped entries selected (0·∞ is NaN).
+            const bool live = !(v_new <= 0.0);
             // v-row of the step, then x-row = [1, 0] + dt · v-row.
-            const double vx = -g * p.d_gap;
+            const double vx = live ? -dt * p.d_gap : 0.0;
             const double vv = live ? 1.0 + dt * p.d_speed : 0.0;
-            const double lvx = g * p.d_gap;
-            const double lvv = g * p.d_leader_speed;
+            const double lvx = live ? dt * p.d_gap : 0.0;
+            const double lvv = live ? dt * p.d_leader_speed : 0.0;
             jvx[i] = vx;
             jvv[i] = vv;
             jlvx[i] = lvx;

@@ -72,6 +72,7 @@ decltype(auto) with_step_kernel(const Model& model, double dt, F&& f) {
 template <class Integrator, class Model, class Road, class S>
 void advance_each_vehicle(const Integrator& g, const Model& model, const Road& road, const TrafficState<S>& in,
                           double t, TrafficState<S>& out, Leaders<S>& leaders) {
+    require_consistent_sizes(in, "advance: in");  // before the road reads it (any road)
     road.leaders(in, t, leaders);
     const std::size_t n = in.size();
     out.resize(n);

@@ -24,10 +24,15 @@
 /// Numbers are written in the shortest form that reads back to the same double (`std::to_chars`),
 /// so a write–read round trip is exact. The reader checks the header (it infers N and M from the
 /// obs_ and x_ columns, then expects exactly the writer's header), the number of fields of every
-/// row and every field, and throws `DatasetError` naming the line (1-based), the column and
-/// what was wrong.
+/// row and every field — time, actions and positions finite, every speed v_i finite and >= 0 —
+/// and throws `DatasetError` naming the line (1-based), the column and what was wrong. The
+/// observation, reward and gradient columns hold what the environment returned, IEEE specials
+/// included (an infinite gap observation, say), and round-trip exactly. The writer refuses
+/// (InvalidArgument naming the column, before anything of the row is written) a row the reader
+/// would refuse.
 
 #include <charconv>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -140,12 +145,26 @@ public:
                        std::size_t line)
         : fields_(fields), names_(names), line_(line) {}
 
+    // Any double, IEEE specials included (the observation, reward and gradient columns).
     double number() {
         const std::string_view f = next();
         double value = 0.0;
         const auto [end, ec] = std::from_chars(f.data(), f.data() + f.size(), value);
         if (ec != std::errc{} || end != f.data() + f.size() || f.empty())
             fail("'" + std::string(f) + "' is not a number");
+        return value;
+    }
+    // A finite number (time, actions, positions): from_chars also reads "nan" and "inf", refused
+    // here, where the line and the column are known, not later by whatever consumes the row.
+    double finite() {
+        const double value = number();
+        if (!std::isfinite(value)) fail("'" + std::string(fields_[column_ - 1]) + "' is not a finite number");
+        return value;
+    }
+    // A finite speed >= 0 (m/s).
+    double speed() {
+        const double value = finite();
+        if (!(value >= 0.0)) fail("'" + std::string(fields_[column_ - 1]) + "' is a negative speed, expected >= 0 m/s");
         return value;
     }
     std::uint64_t count() {
@@ -191,7 +210,9 @@ public:
     }
 
     /// One row for step `step` of episode `episode` from an environment's result. Throws
-    /// InvalidArgument if the result's sizes differ from the header's.
+    /// InvalidArgument if the result's sizes differ from the header's, or for a non-finite time,
+    /// action or position or a non-finite or negative speed (naming the column), before anything
+    /// is written.
     void write(std::uint64_t episode, std::uint64_t step, const StepResult& r) {
         check_sizes(r.observation.size(), r.info.state.size(), r.d_state_d_action.size(),
                     r.d_observation_d_action.size());
@@ -243,6 +264,23 @@ private:
                    double expert, bool gated, double reward, bool terminated, bool truncated, bool collision,
                    const std::vector<double>& obs, const TrafficState<double>& state, double dr,
                    const TrafficState<double>& ds, const std::vector<double>& dobs) {
+        require_consistent_sizes(state, "DatasetWriter::write: state");
+        require_consistent_sizes(ds, "DatasetWriter::write: d_state_d_action");
+        // What read_dataset checks (the names are built only on failure): time, actions, state.
+        const auto check = [&](double x, std::size_t column, bool speed) {
+            if (!(std::isfinite(x) && (!speed || x >= 0.0))) [[unlikely]]
+                detail::throw_invalid("DatasetWriter::write", detail::dataset_columns(n_, m_)[column], x,
+                                      speed ? "a finite speed >= 0" : "a finite number");
+        };
+        check(time, 2, false);
+        check(action, 3, false);
+        check(applied, 4, false);
+        check(expert, 5, false);
+        const std::size_t state_column = std::size(detail::dataset_leading_columns) + m_;
+        for (std::size_t i = 0; i < n_; ++i) {
+            check(state.x[i], state_column + 2 * i, false);
+            check(state.v[i], state_column + 2 * i + 1, true);
+        }
         put_plain(episode);
         out_ << ',';
         put_plain(step);
@@ -278,7 +316,8 @@ private:
 
 /// Reads a dataset written by `DatasetWriter`. Throws DatasetError (line, column, problem) for an
 /// empty input, a header that is not the writer's, a row with the wrong number of fields, or a
-/// field that is not a number, a non-negative integer or a 0/1 flag where one is expected.
+/// field that is not a number, a finite number (time, actions, positions), a finite speed >= 0,
+/// a non-negative integer or a 0/1 flag where one is expected.
 inline Dataset read_dataset(std::istream& in) {
     std::string line;
     std::size_t line_number = 1;
@@ -315,10 +354,10 @@ inline Dataset read_dataset(std::istream& in) {
         DatasetRow row;
         row.episode = read.count();
         row.step = read.count();
-        row.time = read.number();
-        row.action = read.number();
-        row.applied_action = read.number();
-        row.expert_action = read.number();
+        row.time = read.finite();
+        row.action = read.finite();
+        row.applied_action = read.finite();
+        row.expert_action = read.finite();
         row.gated = read.flag();
         row.reward = read.number();
         row.terminated = read.flag();
@@ -328,8 +367,8 @@ inline Dataset read_dataset(std::istream& in) {
         for (double& o : row.observation) o = read.number();
         row.state.resize(n);
         for (std::size_t i = 0; i < n; ++i) {
-            row.state.x[i] = read.number();
-            row.state.v[i] = read.number();
+            row.state.x[i] = read.finite();
+            row.state.v[i] = read.speed();
         }
         row.d_reward_d_action = read.number();
         row.d_state_d_action.resize(n);

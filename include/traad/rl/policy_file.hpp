@@ -15,8 +15,11 @@
 ///
 /// `load_policy` checks every line and throws `PolicyFileError` naming the line and what was
 /// expected: a wrong magic or version, sizes that do not match, a parameter count other than
-/// the architecture's, non-finite numbers, a missing `end` or trailing data.
+/// the architecture's, non-finite numbers, a missing `end` or trailing data. Nothing is
+/// allocated for a declared count before the line is known to hold that many numbers, so a
+/// tiny file that declares a huge network fails at once; subnormal numbers read back exactly.
 
+#include <charconv>
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
@@ -27,6 +30,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 #include <utility>
 #include <vector>
 
@@ -105,18 +109,36 @@ public:
         return fields;
     }
 
-    double number(std::istringstream& fields, const std::string& what) {
+    // A decimal number through std::from_chars, which reads subnormals (std::stod throws
+    // out_of_range for them, so a subnormal θ written by save_policy could not be read back).
+    // `missing` is appended to the message when there is no number left on the line.
+    double number(std::istringstream& fields, const std::string& what, const std::string& missing = "") {
         std::string word;
-        if (!(fields >> word)) fail("missing " + what);
-        std::size_t used = 0;
+        if (!(fields >> word)) fail("missing " + what + missing);
         double value = 0.0;
-        try {
-            value = std::stod(word, &used);
-        } catch (const std::exception&) {
-            fail(what + " '" + word + "' is not a number");
-        }
-        if (used != word.size() || !std::isfinite(value)) fail(what + " '" + word + "' is not a finite number");
+        const char* const end = word.data() + word.size();
+        const auto [ptr, ec] = std::from_chars(word.data(), end, value);
+        if (ec == std::errc::result_out_of_range) fail(what + " '" + word + "' is out of the range of a double");
+        if (ec != std::errc{}) fail(what + " '" + word + "' is not a number");
+        if (ptr != end || !std::isfinite(value)) fail(what + " '" + word + "' is not a finite number");
         return value;
+    }
+
+    // `n` numbers into a vector, allocated only once the rest of the line is known to be long
+    // enough to hold them (each takes at least 2 characters, " 0"). A short line that declares
+    // a huge count fails without allocating for it, at the first missing or bad number.
+    Eigen::VectorXd numbers(std::istringstream& fields, std::size_t n, const std::string& what) {
+        const std::string declared = " of the " + std::to_string(n) + " declared";
+        const std::streamsize left = fields.rdbuf()->in_avail();
+        const std::size_t room = left > 0 ? static_cast<std::size_t>(left) / 2 : 0;
+        if (n > room) {  // cannot hold them: read until the failure, storing nothing
+            for (std::size_t k = 0; k < n; ++k) number(fields, what + " " + std::to_string(k), declared);
+            fail(what + ": the line cannot hold the " + std::to_string(n) + " declared");  // unreachable
+        }
+        Eigen::VectorXd v(static_cast<Eigen::Index>(n));
+        for (std::size_t k = 0; k < n; ++k)
+            v(static_cast<Eigen::Index>(k)) = number(fields, what + " " + std::to_string(k), declared);
+        return v;
     }
 
     std::size_t count(std::istringstream& fields, const std::string& what) {
@@ -159,8 +181,7 @@ public:
         if (n != expected)
             fail("the parameter count " + std::to_string(n) + " does not match the architecture's " +
                  std::to_string(expected));
-        Eigen::VectorXd theta(static_cast<Eigen::Index>(n));
-        for (std::size_t k = 0; k < n; ++k) theta(static_cast<Eigen::Index>(k)) = number(fields, "parameter " + std::to_string(k));
+        Eigen::VectorXd theta = numbers(fields, n, "parameter");
         finish(fields);
         return theta;
     }
@@ -237,11 +258,9 @@ inline SavedPolicy load_policy(std::istream& in) {
     }
     const auto read_vector = [&](const char* keyword, bool non_negative) {
         auto fields = reader.next(keyword);
-        Eigen::VectorXd v(static_cast<Eigen::Index>(sizes.front()));
-        for (Eigen::Index k = 0; k < v.size(); ++k) {
-            v(k) = reader.number(fields, std::string(keyword) + " " + std::to_string(k));
+        const Eigen::VectorXd v = reader.numbers(fields, sizes.front(), keyword);
+        for (Eigen::Index k = 0; k < v.size(); ++k)
             if (non_negative && v(k) < 0.0) reader.fail(std::string(keyword) + " " + std::to_string(k) + " is negative");
-        }
         reader.finish(fields);
         return v;
     };

@@ -133,6 +133,7 @@ public:
     double yield_gap() const noexcept { return gy_; }
 
     /// Fills the leader index, spacing and leader speed of every vehicle (file comment).
+    /// Throws InvalidArgument, before `out` changes, if `s.v` and `s.x` differ in length.
     template <class S>
     void leaders(const TrafficState<S>& s, double t, Leaders<S>& out) const {
         leaders(s, t, out, nullptr);
@@ -141,6 +142,7 @@ public:
     /// As `leaders`, and, if `kinds` is non-null, who each vehicle follows.
     template <class S>
     void leaders(const TrafficState<S>& s, double /*t*/, Leaders<S>& out, std::vector<FigureEightLeader>* kinds) const {
+        require_consistent_sizes(s, "FigureEight::leaders");
         const std::size_t n = s.size();
         out.resize(n);
         if (kinds) kinds->assign(n, FigureEightLeader::loop);

@@ -91,8 +91,10 @@ public:
     const LeaderProfile& leader() const { return leader_.value(); }
 
     /// Fills leader index, spacing and leader speed (see the file comment), at time t (s).
+    /// Throws InvalidArgument, before `out` changes, if `s.v` and `s.x` differ in length.
     template <class S>
     void leaders(const TrafficState<S>& s, double t, Leaders<S>& out) const {
+        require_consistent_sizes(s, "OpenLane::leaders");
         const std::size_t n = s.size();
         out.resize(n);
         if (n == 0) return;

@@ -32,8 +32,10 @@ public:
     double length() const noexcept { return length_; }
 
     /// Fills the leader index, spacing and leader speed of every vehicle (see the file comment).
+    /// Throws InvalidArgument, before `out` changes, if `s.v` and `s.x` differ in length.
     template <class S>
     void leaders(const TrafficState<S>& s, double /*t*/, Leaders<S>& out) const {
+        require_consistent_sizes(s, "RingRoad::leaders");
         const std::size_t n = s.size();
         out.resize(n);
         if (n == 0) return;

@@ -18,6 +18,8 @@
 /// offer `apply_transpose`.
 
 #include <cstddef>
+#include <exception>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -62,7 +64,7 @@ struct RolloutGradient {
 /// How a `Rollout` records and what its gradients include.
 struct RolloutOptions {
     bool parameter_gradient = true;  ///< include ∂Φ/∂θ in gradients (else zeros, and cheaper)
-    bool check_collisions = true;    ///< throw CollisionError after a step with a gap <= 0
+    bool check_collisions = true;    ///< after each step: NumericalError for a non-finite state, CollisionError for a gap <= 0
     bool store_jacobians = false;    ///< keep every J_k (and P_k) instead of recomputing them
 };
 
@@ -77,30 +79,51 @@ public:
         : model_(std::move(model)), road_(std::move(road)), integrator_(std::move(integrator)), options_(options) {}
 
     /// Runs `steps` steps from `initial` at time t0 (s). Throws InvalidArgument for a bad
-    /// initial state (nothing recorded) and CollisionError if two vehicles overlap. Buffers
-    /// are reused between runs of the same size.
+    /// initial state or t0, before anything changes (an earlier recording stays as it was and
+    /// usable). After the first step the recording is replaced: if a step then throws
+    /// (CollisionError, NumericalError from the step checks, or anything a model throws), the
+    /// exception propagates and the rollout is marked failed: `failed()` is true, `states()`
+    /// holds s_0 … s_{k+1} of the trajectory up to the state that failed at step k (for
+    /// inspection; `steps()` is k + 1), and the gradients throw std::logic_error naming the
+    /// failure instead of differentiating an incomplete or spliced trajectory, until a run
+    /// succeeds. Buffers are reused between runs of the same size.
     void run(const TrafficState<double>& initial, std::size_t steps, double t0 = 0.0) {
         detail::require_finite("Rollout::run", "t0", t0);
         road_.validate(initial, value_of(model_.length()), t0, "Rollout::run: initial state");
         const bool store = options_.store_jacobians;
-        states_.resize(steps + 1);
-        jacobians_.resize(store ? steps : 0);
-        parameter_jacobians_.resize(store && options_.parameter_gradient ? steps : 0);
-        states_[0] = initial;
-        t0_ = t0;
-        steps_ = steps;
-        for (std::size_t k = 0; k < steps; ++k) {
-            if (store)
-                linearise(states_[k], time(k), states_[k + 1], jacobians_[k],
-                          options_.parameter_gradient ? &parameter_jacobians_[k] : nullptr);
-            else
-                integrator_.advance(model_, road_, states_[k], time(k), states_[k + 1], leaders_);
-            if (options_.check_collisions)
-                check_no_collision(road_, states_[k + 1], value_of(model_.length()), time(k + 1), leaders_);
+        std::size_t k = 0;
+        failure_ = "run() did not finish";  // until the loop completes
+        try {
+            t0_ = t0;
+            steps_ = steps;
+            states_.resize(steps + 1);
+            jacobians_.resize(store ? steps : 0);
+            parameter_jacobians_.resize(store && options_.parameter_gradient ? steps : 0);
+            states_[0] = initial;
+            for (; k < steps; ++k) {
+                if (store)
+                    linearise(states_[k], time(k), states_[k + 1], jacobians_[k],
+                              options_.parameter_gradient ? &parameter_jacobians_[k] : nullptr);
+                else
+                    integrator_.advance(model_, road_, states_[k], time(k), states_[k + 1], leaders_);
+                if (options_.check_collisions)
+                    check_no_collision(road_, states_[k + 1], value_of(model_.length()), time(k + 1), leaders_);
+            }
+        } catch (const std::exception& e) {
+            mark_failed(k, e.what());
+            throw;
+        } catch (...) {
+            mark_failed(k, "an exception not derived from std::exception");
+            throw;
         }
+        failure_.clear();
     }
 
-    /// Number of recorded steps T.
+    /// True after a run() that threw past its validation (see `run`); false after a run that
+    /// completed, and before the first run.
+    bool failed() const noexcept { return !failure_.empty(); }
+
+    /// Number of recorded steps T (after a failed run: the steps taken, the failing one included).
     std::size_t steps() const noexcept { return steps_; }
     /// s_0 … s_T.
     const std::vector<TrafficState<double>>& states() const noexcept { return states_; }
@@ -109,7 +132,9 @@ public:
     /// Time of state k, t0 + k·dt (s).
     double time(std::size_t k) const noexcept { return t0_ + static_cast<double>(k) * integrator_.dt(); }
 
-    /// Gradient of Φ = φ(s_T) given g = ∂φ/∂s_T (same layout as the state).
+    /// Gradient of Φ = φ(s_T) given g = ∂φ/∂s_T (same layout as the state). Throws
+    /// std::logic_error after a failed run (`failed()`), InvalidArgument before any run or for
+    /// a g of the wrong size.
     RolloutGradient gradient_of_final(const TrafficState<double>& g) const {
         check_size(g, "Rollout::gradient_of_final");
         return backward([&](std::size_t k, const TrafficState<double>&, TrafficState<double>& lambda) {
@@ -118,18 +143,40 @@ public:
     }
 
     /// Gradient of Φ = Σ_{k=0..T} φ_k(s_k). `add_gradient(k, s_k, lambda)` must add ∂φ_k/∂s_k
-    /// into `lambda` (it is called for k = T, T−1, …, 0).
+    /// into `lambda` (it is called for k = T, T−1, …, 0). Throws as `gradient_of_final`.
     template <class AddGradient>
     RolloutGradient gradient_of_sum(AddGradient&& add_gradient) const {
+        require_recording("Rollout::gradient_of_sum");
         return backward([&](std::size_t k, const TrafficState<double>& s, TrafficState<double>& lambda) {
             add_gradient(k, s, lambda);
         });
     }
 
 private:
+    // A failed run, or none: the gradients would differentiate something other than a trajectory.
+    void require_recording(const char* context) const {
+        if (failed())
+            throw std::logic_error(std::string("traad: ") + context + ": the last Rollout::run() failed (" + failure_ +
+                                   "); the recording is incomplete, so there is no gradient until run() succeeds");
+        if (states_.empty()) detail::throw_invalid(context, "recorded steps", 0.0, "a call to run() first");
+    }
+
+    // After a step k threw: keep s_0 … s_{k+1} (the state that failed last) for inspection.
+    void mark_failed(std::size_t k, const char* what) noexcept {
+        try {
+            failure_ = "in step " + std::to_string(k) + " of " + std::to_string(steps_) + ", t = " +
+                       detail::format_number(time(k)) + " s to " + detail::format_number(time(k + 1)) + " s: " + what;
+        } catch (...) {
+            failure_ = "out of memory";
+        }
+        if (states_.size() > k + 2) states_.resize(k + 2);
+        if (jacobians_.size() > k + 1) jacobians_.resize(k + 1);
+        if (parameter_jacobians_.size() > k + 1) parameter_jacobians_.resize(k + 1);
+        steps_ = states_.empty() ? 0 : states_.size() - 1;
+    }
+
     template <class Seed>
     RolloutGradient backward(Seed&& seed) const {
-        if (states_.empty()) detail::throw_invalid("Rollout", "recorded steps", 0.0, "a call to run() first");
         const std::size_t n = states_.front().size();
         const std::size_t T = steps();
         const bool with_parameters = options_.parameter_gradient;
@@ -170,7 +217,7 @@ private:
     }
 
     void check_size(const TrafficState<double>& g, const char* context) const {
-        if (states_.empty()) detail::throw_invalid(context, "recorded steps", 0.0, "a call to run() first");
+        require_recording(context);
         if (g.x.size() != states_.front().size() || g.v.size() != states_.front().size())
             detail::throw_invalid(context, "gradient size", static_cast<double>(g.x.size()),
                                   "the number of vehicles (" + std::to_string(states_.front().size()) + ")");
@@ -182,6 +229,7 @@ private:
     RolloutOptions options_;
     double t0_ = 0.0;
     std::size_t steps_ = 0;
+    std::string failure_;  // empty unless the last run failed (what, where)
     std::vector<TrafficState<double>> states_;
     std::vector<StepRecord> jacobians_;
     std::vector<ParameterJacobian<double>> parameter_jacobians_;
