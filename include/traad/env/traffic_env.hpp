@@ -146,6 +146,7 @@ public:
         std::vector<S> acceleration;       ///< ā_i = (v'_i − v_i)/dt, m/s²
         std::vector<S> observation;        ///< o'
         Leaders<S> leaders;                ///< the road's leaders in s'
+        Leaders<S> start_leaders;          ///< the road's leaders of the state it started from (`transition_from`)
         S command{};                       ///< u, m/s²
         S action{};                        ///< ã = clip(a, low, high), m/s²
         S reward{};                        ///< r (0 after a collision)
@@ -189,7 +190,7 @@ public:
         road_->leaders(state_, time(), leaders_);
         begin_step();
         for (std::size_t k = 0; k < settings_.warmup_steps; ++k) {
-            advance(0.0, /*expert_drives=*/true, now_);
+            advance(current(), 0.0, /*expert_drives=*/true, now_);
             if (now_.collision)
                 throw CollisionError("TrafficEnv::reset: collision during the warm-up: gap of vehicle " +
                                          std::to_string(now_.collision_vehicle) + " <= 0 at t = " +
@@ -216,7 +217,7 @@ public:
         const double dt = settings_.dt;
 
         // ∂ã/∂a, ∂u/∂a and ∂(x'_c, v'_c)/∂a: one dual pass through the controlled vehicle's update.
-        const auto d = controlled_update(seed<1>(a, 0), false);
+        const auto d = controlled_update(current(), seed<1>(a, 0), false);
         const double du = d.command.d[0];
         const double dclip = d.action.d[0];
         const double dv = d.v.d[0];
@@ -269,14 +270,49 @@ public:
         require_running("transition");
         if (!std::isfinite(value_of(a)))
             detail::throw_invalid("TrafficEnv::transition", "action", value_of(a), "a finite acceleration in m/s^2");
-        advance(a, /*expert_drives=*/false, out);
-        const double t_next = time_of(total_steps_ + 1);
-        out.reward = out.collision ? S{}
-                                   : S(reward_.value(RewardInput<S>{out.state.v, out.acceleration, out.command,
-                                                                    S(previous_command_), out.action}));
-        out.observation.resize(scenario_.observation_size());
-        scenario_.observe(*road_, out.state, t_next, out.leaders, settings_.controlled, std::span<S>(out.observation));
+        advance(current(), a, /*expert_drives=*/false, out);
+        finish_transition(S(previous_command_), total_steps_ + 1, out);
     }
+
+    /// One step from any state `s` — the k-th of the environment's steps (warm-up included, so
+    /// at time k·dt; `total_steps()` is the current one), with action `a`, previous command
+    /// `previous` (u_{t−1}, which the reward may see) and `noise` (the humans' accelerations'
+    /// noise of that step, N values in m/s²; `noise()` is the coming step's) — on the current
+    /// episode's road, for any scalar S. With duals in s, a and `previous`, `out` carries the
+    /// derivatives of s', ā, u, ã, r and o' with respect to them: the closed loop's step
+    /// (env/closed_loop.hpp). The road's leaders of s, the expert's command a_e(s) and the safe
+    /// speed v_safe(s) are recomputed from s (`out.start_leaders`); the gate, the cap and the
+    /// clips are decided on values. `transition(a)` is this at the current state. Does not
+    /// change the environment. Throws std::logic_error before the first `reset`, InvalidArgument
+    /// for sizes other than N or a non-finite action, CollisionError's cases as `step` reports
+    /// them (in `out.collision`), NumericalError for a non-finite result.
+    template <class S>
+    void transition_from(const TrafficState<S>& s, const S& a, const S& previous, std::span<const double> noise,
+                         std::size_t k, Transition<S>& out) const {
+        constexpr const char* who = "TrafficEnv::transition_from";
+        if (!road_) throw std::logic_error("traad: TrafficEnv::transition_from: no episode yet (call reset first)");
+        const std::size_t n = settings_.vehicles;
+        if (s.x.size() != n || s.v.size() != n)
+            detail::throw_invalid(who, "s.size()", static_cast<double>(std::min(s.x.size(), s.v.size())),
+                                  std::to_string(n) + " vehicles (x and v)");
+        if (noise.size() != n)
+            detail::throw_invalid(who, "noise.size()", static_cast<double>(noise.size()), std::to_string(n));
+        if (!std::isfinite(value_of(a))) detail::throw_invalid(who, "action", value_of(a), "a finite acceleration in m/s^2");
+        const std::size_t c = settings_.controlled;
+        road_->leaders(s, time_of(k), out.start_leaders);
+        const S gap = out.start_leaders.spacing[c] - length();
+        const S expert = idm_.acceleration(s.v[c], out.start_leaders.v_lead[c], gap);
+        const S safe = settings_.safe_speed.enabled ? S(safe_model_.safe_speed(gap, out.start_leaders.v_lead[c], settings_.dt))
+                                                    : S(std::numeric_limits<double>::infinity());
+        advance(StepStart<S>{s, out.start_leaders, expert, safe, noise, k}, a, /*expert_drives=*/false, out);
+        finish_transition(previous, k + 1, out);
+    }
+
+    /// The humans' noise of the coming step (N values, m/s²; 0 for the controlled vehicle).
+    const std::vector<double>& noise() const noexcept { return noise_; }
+    /// The environment's steps so far, the warm-up included: the current state is at
+    /// `total_steps()`·dt (`transition_from`'s k).
+    std::size_t total_steps() const noexcept { return total_steps_; }
 
     /// The result of the last `reset` or `step`.
     const StepResult& last() const noexcept { return result_; }
@@ -336,21 +372,49 @@ private:
                                    ": no episode is running (call reset first, and again after terminated or truncated)");
     }
 
-    // ã, the command u (clip, gate, cap) and the controlled vehicle's update, for any scalar.
-    template <class S>
-    ControlledUpdate<S> controlled_update(const S& a, bool expert_drives) const {
+    // What a step starts from, in the state's scalar Sx: the state, its leaders, the expert's
+    // command a_e and the safe speed v_safe there, the humans' noise and the step's index k
+    // (the state is at k·dt). `step` starts from `current()`, `transition_from` from any state.
+    template <class Sx>
+    struct StepStart {
+        const TrafficState<Sx>& state;
+        const Leaders<Sx>& leaders;
+        Sx expert;
+        Sx safe_speed;
+        std::span<const double> noise;
+        std::size_t k;
+    };
+
+    StepStart<double> current() const { return {state_, leaders_, expert_, safe_speed_, noise_, total_steps_}; }
+
+    // ã, the command u (clip, gate, cap) and the controlled vehicle's update, for any scalars
+    // (S: the result's, Sx: the starting state's, double or S).
+    template <class S, class Sx>
+    ControlledUpdate<S> controlled_update(const StepStart<Sx>& from, const S& a, bool expert_drives) const {
         const std::size_t c = settings_.controlled;
-        const bool gated = expert_drives || (settings_.gating.enabled && expert_ < settings_.gating.threshold);
+        const bool gated =
+            expert_drives || (settings_.gating.enabled && value_of(from.expert) < settings_.gating.threshold);
         const S clipped = detail::clip_action(a, settings_.action.low, settings_.action.high);
-        const S chosen = gated ? S(expert_) : clipped;
+        const S chosen = gated ? S(from.expert) : clipped;
         // The cap (v_safe − v_c)/dt is +∞ without the layer; a tie keeps the chosen command.
-        const double cap = (safe_speed_ - state_.v[c]) / settings_.dt;
-        const bool capped = cap < value_of(chosen);
-        const S u = capped ? S(cap) : chosen;
+        const S cap = (S(from.safe_speed) - S(from.state.v[c])) / settings_.dt;
+        const bool capped = value_of(cap) < value_of(chosen);
+        const S u = capped ? cap : chosen;
         const detail::CommandKernel<S> kernel{length(), u};
-        const auto next = euler_.vehicle_step(kernel, S(state_.x[c]), S(state_.v[c]), S(leaders_.spacing[c]),
-                                              S(leaders_.v_lead[c]));
+        const auto next = euler_.vehicle_step(kernel, S(from.state.x[c]), S(from.state.v[c]),
+                                              S(from.leaders.spacing[c]), S(from.leaders.v_lead[c]));
         return {clipped, u, next.x, next.v, gated, capped};
+    }
+
+    // The reward and the observation of a transition whose state is at step k_next.
+    template <class S>
+    void finish_transition(const S& previous, std::size_t k_next, Transition<S>& out) const {
+        out.reward = out.collision
+                         ? S{}
+                         : S(reward_.value(RewardInput<S>{out.state.v, out.acceleration, out.command, previous, out.action}));
+        out.observation.resize(scenario_.observation_size());
+        scenario_.observe(*road_, out.state, time_of(k_next), out.leaders, settings_.controlled,
+                          std::span<S>(out.observation));
     }
 
     // What the reward's episode hook is told about a new road (file comment).
@@ -363,20 +427,20 @@ private:
         return start;
     }
 
-    // s', ā, u and the collision check of one step (no reward, no observation).
-    template <class S>
-    void advance(const S& a, bool expert_drives, Transition<S>& out) const {
-        const std::size_t n = state_.size();
+    // s', ā, u and the collision check of one step from `from` (no reward, no observation).
+    template <class Sx, class S>
+    void advance(const StepStart<Sx>& from, const S& a, bool expert_drives, Transition<S>& out) const {
+        const std::size_t n = from.state.size();
         const std::size_t c = settings_.controlled;
         const double dt = settings_.dt;
         const double len = length();
         out.state.resize(n);
         out.acceleration.resize(n);
-        const double* x = state_.x.data();
-        const double* v = state_.v.data();
-        const double* spacing = leaders_.spacing.data();
-        const double* v_lead = leaders_.v_lead.data();
-        const double* noise = noise_.data();
+        const Sx* x = from.state.x.data();
+        const Sx* v = from.state.v.data();
+        const Sx* spacing = from.leaders.spacing.data();
+        const Sx* v_lead = from.leaders.v_lead.data();
+        const double* noise = from.noise.data();
         idm_.with_kernel([&](const auto kernel) {
             using Kernel = std::remove_cvref_t<decltype(kernel)>;
             for (std::size_t i = 0; i < n; ++i) {
@@ -387,17 +451,17 @@ private:
                 out.state.v[i] = S(next.v);
             }
         });
-        const auto ctl = controlled_update(a, expert_drives);
+        const auto ctl = controlled_update(from, a, expert_drives);
         out.state.x[c] = ctl.x;
         out.state.v[c] = ctl.v;
         out.command = ctl.command;
         out.action = ctl.action;
         out.gated = ctl.gated;
         out.capped = ctl.capped;
-        out.expert = expert_;
+        out.expert = value_of(from.expert);
         for (std::size_t i = 0; i < n; ++i) out.acceleration[i] = (out.state.v[i] - v[i]) / dt;
 
-        const double t_next = time_of(total_steps_ + 1);
+        const double t_next = time_of(from.k + 1);
         road_->leaders(out.state, t_next, out.leaders);
         out.collision = false;
         out.collision_vehicle = 0;
