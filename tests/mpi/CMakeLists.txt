@@ -1,6 +1,7 @@
 # The MPI tests (label mpi), registered only with traad::mpi (tests/CMakeLists.txt). Each runs
 # under `mpirun -n 2 --oversubscribe` (OpenMPI; with --allow-run-as-root, as CI runs as root).
 #   mpi_sweep            traad-sweep (tools/traad_sweep.cpp): check_sweep.cmake
+#   mpi_data_parallel    PPO and TRPO with their environments on 2 ranks against 1 (data_parallel.cpp)
 set(_traad_mpiexec_flags ${MPIEXEC_PREFLAGS})
 execute_process(COMMAND "${MPIEXEC_EXECUTABLE}" --version OUTPUT_VARIABLE _traad_mpi_version ERROR_QUIET)
 if(_traad_mpi_version MATCHES "Open MPI|OpenRTE")
@@ -18,3 +19,19 @@ if(TARGET traad-sweep AND TARGET traad-sim)
       -P "${CMAKE_CURRENT_SOURCE_DIR}/check_sweep.cmake")
   set_tests_properties(mpi_sweep PROPERTIES LABELS mpi TIMEOUT 120)
 endif()
+
+# Data-parallel PPO and TRPO on 2 ranks against one process (data_parallel.cpp).
+find_package(doctest 2.4 REQUIRED CONFIG)
+add_executable(traad_tests_mpi data_parallel.cpp)
+target_link_libraries(traad_tests_mpi PRIVATE traad::mpi doctest::doctest traad_project_warnings traad_project_sanitize)
+target_include_directories(traad_tests_mpi PRIVATE "${PROJECT_SOURCE_DIR}/tests/support")
+add_test(NAME mpi_data_parallel
+  COMMAND "${MPIEXEC_EXECUTABLE}" ${_traad_mpiexec_flags} ${MPIEXEC_NUMPROC_FLAG} 2
+    $<TARGET_FILE:traad_tests_mpi> --no-intro=true)
+set_tests_properties(mpi_data_parallel PROPERTIES LABELS mpi TIMEOUT 120)
+
+# Not a test: the timing program of docs/mpi.md's scaling model (bench/mpi/timing.cpp), built on
+# request only: cmake --build <build> --target mpi_timing; mpirun -n K <build>/bench/mpi/mpi_timing
+add_executable(mpi_timing EXCLUDE_FROM_ALL "${PROJECT_SOURCE_DIR}/bench/mpi/timing.cpp")
+target_link_libraries(mpi_timing PRIVATE traad::mpi traad_project_warnings)
+set_target_properties(mpi_timing PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bench/mpi")

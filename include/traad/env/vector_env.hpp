@@ -58,10 +58,13 @@ public:
 
     /// `count` copies of `prototype`, episodes seeded from `seed`, on `threads` threads (the
     /// calling one included; at most `count` are used). Throws InvalidArgument unless count >= 1,
-    /// threads >= 1 and the environment has an observation.
-    VectorEnv(const Env& prototype, std::size_t count, std::uint64_t seed, std::size_t threads = 1)
+    /// threads >= 1 and the environment has an observation. `first` makes the vector one slice of
+    /// a larger one (a rank's environments in a data-parallel run, rl/data_parallel.hpp): its
+    /// environment b is seeded as environment first + b of the whole.
+    VectorEnv(const Env& prototype, std::size_t count, std::uint64_t seed, std::size_t threads = 1, std::size_t first = 0)
         : envs_(check_count(count), prototype),
           seed_(seed),
+          first_(first),
           pool_(check_threads(threads, count)),
           observation_size_(prototype.observation_size()) {
         if (observation_size_ == 0) detail::throw_invalid("VectorEnv", "observation_size()", 0.0, "at least 1");
@@ -96,10 +99,12 @@ public:
     /// Whether `reset` has run (and no environment exception has happened since).
     bool running() const noexcept { return running_; }
 
-    /// The seed of environment b's k-th episode.
+    /// The seed of environment b's k-th episode (b counted from `first_environment()`).
     std::uint64_t episode_seed(std::size_t b, std::uint64_t k) const noexcept {
-        return EnvRandom::derive_seed(EnvRandom::derive_seed(seed_, b), k);
+        return EnvRandom::derive_seed(EnvRandom::derive_seed(seed_, first_ + b), k);
     }
+    /// The index of environment 0 in the whole vector this one is a slice of (0 by default).
+    std::size_t first_environment() const noexcept { return first_; }
     /// Episodes environment b has started.
     std::uint64_t episodes_started(std::size_t b) const { return episodes_.at(b); }
 
@@ -260,6 +265,7 @@ private:
 
     std::vector<Env> envs_;
     std::uint64_t seed_;
+    std::size_t first_ = 0;  // the index of environment 0 in the whole vector
     detail::WorkerPool pool_;
     std::size_t observation_size_;
     bool running_ = false;

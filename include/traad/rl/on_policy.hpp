@@ -26,6 +26,10 @@
 /// (the scaler sees the rollout's raw rewards environment by environment first; the rollout is
 /// then scaled by the updated factor, ∂r/∂a with it), normalisation.hpp. Episode returns in the
 /// curve are always the raw ones.
+///
+/// Data-parallel runs (`settings.parallel`, rl/data_parallel.hpp): each rank steps its share of
+/// the B environments and the rollout's columns are gathered into every rank, so everything after
+/// the rollout is the one-process computation on every rank.
 
 #include <algorithm>
 #include <chrono>
@@ -48,6 +52,7 @@
 #include "traad/env/vector_env.hpp"
 #include "traad/rl/advantage.hpp"
 #include "traad/rl/checkpoint.hpp"
+#include "traad/rl/data_parallel.hpp"
 #include "traad/rl/gaussian_policy.hpp"
 #include "traad/rl/mlp.hpp"
 #include "traad/rl/normalization.hpp"
@@ -69,6 +74,7 @@ struct OnPolicySettings {
     bool scale_rewards = false;                 ///< divide rewards (and ∂r/∂a) by the discounted return's std
     std::uint64_t seed = 1;                     ///< the run's only seed
     SampleEnhancement enhancement{};            ///< DiffPPO / DiffTRPO when enabled
+    DataParallel parallel{};                    ///< this process's share of a data-parallel run (one rank by default)
 
     /// Samples of one iteration's rollout, T·B.
     std::size_t rollout_samples() const noexcept { return steps_per_update * environments; }
@@ -92,6 +98,7 @@ struct OnPolicySettings {
             if (hidden[k] == 0) detail::throw_invalid(context, "hidden[" + std::to_string(k) + "]", 0.0, "a width >= 1");
         detail::require_finite(context, "initial_log_std", initial_log_std);
         enhancement.validate(context);
+        parallel.validate(context, environments);
     }
 };
 
@@ -146,7 +153,9 @@ public:
     OnPolicyCore(const Env& prototype, OnPolicySettings settings, const char* context)
         : settings_(validated(std::move(settings), context)),
           observation_size_(checked_observation_size(prototype, context)),
-          envs_(prototype, settings_.environments, settings_.seed, settings_.threads),
+          first_env_(settings_.parallel.share(settings_.environments).first),
+          envs_(prototype, settings_.parallel.share(settings_.environments).second - first_env_, settings_.seed,
+                settings_.threads, first_env_),
           normalizer_(observation_size_),
           reward_scaler_(settings_.gamma, settings_.environments),
           rng_(EnvRandom::derive_seed(settings_.seed, std::uint64_t{1} << 63)) {
@@ -173,7 +182,7 @@ public:
         b.next_values.resize(m);
         b.advantages.resize(m);
         raw_next_observations_.resize(o, m);
-        current_.resize(o, static_cast<Eigen::Index>(count));
+        current_.resize(o, static_cast<Eigen::Index>(envs_.size()));
         part_ws_.resize(envs_.threads());
         part_returns_.assign(envs_.threads(), {});
     }
@@ -193,7 +202,8 @@ public:
     std::size_t env_steps() const noexcept { return env_steps_; }
     /// T·B: the real samples of each iteration (the first columns of the batch).
     std::size_t real_samples() const noexcept { return settings_.rollout_samples(); }
-    /// The B environments the learner steps.
+    /// The B environments the learner steps (in a data-parallel run: this rank's, environments
+    /// `first_environment()` … of the B).
     const VectorEnv<Env>& environments() const noexcept { return envs_; }
 
     /// One iteration, timed: `collect`, then `update(stats)` (the algorithm's own step, which
@@ -238,6 +248,8 @@ public:
     /// just started — rollouts of whole episodes (steps_per_update = the horizon, as FLOW's
     /// preset); throws std::logic_error otherwise.
     void save(CheckpointWriter& w) const {
+        if (settings_.parallel.distributed())
+            throw std::logic_error("traad: OnPolicyCore::save: a data-parallel run (parallel.ranks > 1) has no checkpoints");
         if (!envs_.at_episode_starts())
             throw std::logic_error("traad: OnPolicyCore::save: a checkpoint needs every episode to end with the rollout "
                                    "(steps_per_update equal to the horizon)");
@@ -268,6 +280,8 @@ public:
     /// Restores a state `save` wrote for a learner with the same settings, and restarts each
     /// environment's saved episode. Throws CheckpointError for a file that does not match.
     void load(const CheckpointReader& r) {
+        if (settings_.parallel.distributed())
+            throw std::logic_error("traad: OnPolicyCore::load: a data-parallel run (parallel.ranks > 1) has no checkpoints");
         const std::size_t count = settings_.environments;
         if (r.number("environments") != static_cast<double>(count) ||
             r.number("steps_per_update") != static_cast<double>(settings_.steps_per_update))
@@ -351,7 +365,7 @@ private:
     void collect_rollout(IterationStats& stats) {
         if (!envs_.running()) {
             envs_.reset();
-            for (std::size_t e = 0; e < settings_.environments; ++e)
+            for (std::size_t e = 0; e < envs_.size(); ++e)
                 normalized(envs_.observations().row(static_cast<Eigen::Index>(e)), current_.col(static_cast<Eigen::Index>(e)));
         }
         RolloutBuffer& buf = buffer_;
@@ -366,11 +380,12 @@ private:
             const auto f = static_cast<Eigen::Index>(first);
             const auto n = static_cast<Eigen::Index>(last - first);
             const Eigen::MatrixXd& mu = policy_.mean_each(policy_theta_, current_.middleCols(f, n), part_ws_[part]);
-            for (Eigen::Index j = 0; j < n; ++j) actions(j) = mu(0, j) + sigma * action_rngs_[first + static_cast<std::size_t>(j)].normal();
+            for (Eigen::Index j = 0; j < n; ++j)
+                actions(j) = mu(0, j) + sigma * action_rngs_[first_env_ + first + static_cast<std::size_t>(j)].normal();
         };
         const auto record = [&](std::size_t part, std::size_t e, std::size_t t) {
             const auto row = static_cast<Eigen::Index>(e);
-            const auto k = static_cast<Eigen::Index>(e * steps + t);
+            const auto k = static_cast<Eigen::Index>((first_env_ + e) * steps + t);  // the global column
             const auto ku = static_cast<std::size_t>(k);
             const bool end = envs_.episode_ended(e);
             buf.observations.col(k) = current_.col(row);
@@ -400,6 +415,7 @@ private:
         };
         envs_.run_segment(steps, actor, record);
         env_steps_ += real_samples();
+        if (settings_.parallel.distributed()) gather_rollout();
 
         if (settings_.normalize_observations) normalizer_.update(raw_next_observations_);
         if (settings_.scale_rewards) {
@@ -415,11 +431,47 @@ private:
             total.lengths += sums.lengths;
             total.count += sums.count;
         }
+        if (settings_.parallel.distributed()) {
+            double sums[3] = {total.returns, total.lengths, static_cast<double>(total.count)};
+            settings_.parallel.sum(sums);
+            total = {sums[0], sums[1], static_cast<std::size_t>(sums[2])};
+        }
         stats.episodes = total.count;
         if (total.count > 0) {
             stats.mean_return = total.returns / static_cast<double>(total.count);
             stats.mean_length = total.lengths / static_cast<double>(total.count);
         }
+    }
+
+    // Data-parallel: every rank's columns of the rollout into every rank (rl/data_parallel.hpp).
+    // Rank q's columns are environments share(B, q)'s, T each: one contiguous block per array.
+    void gather_rollout() {
+        RolloutBuffer& b = buffer_;
+        const DataParallel& par = settings_.parallel;
+        const std::size_t steps = settings_.steps_per_update;
+        const auto blocks = [&](std::size_t bytes_per_column) {
+            gather_bytes_.resize(par.ranks);
+            for (std::size_t q = 0; q < par.ranks; ++q) {
+                const auto [first, last] = DataParallel::share(settings_.environments, q, par.ranks);
+                gather_bytes_[q] = (last - first) * steps * bytes_per_column;
+            }
+            return std::span<const std::size_t>(gather_bytes_);
+        };
+        const auto matrix = [&](auto& m) {  // O × TB or TB: one sample's values are contiguous
+            using Scalar = typename std::decay_t<decltype(m)>::Scalar;
+            const std::size_t bytes = static_cast<std::size_t>(m.size()) * sizeof(Scalar);
+            par.gather({reinterpret_cast<unsigned char*>(m.data()), bytes}, blocks(bytes / real_samples()));
+        };
+        matrix(b.observations);
+        matrix(b.next_observations);
+        matrix(b.actions);
+        matrix(b.rewards);
+        matrix(b.reward_gradients);
+        matrix(b.next_observation_gradients);
+        matrix(b.state_gradient_norms);
+        matrix(raw_next_observations_);
+        par.gather(b.terminated, blocks(1));
+        par.gather(b.episode_end, blocks(1));
     }
 
     void evaluate_critic() {
@@ -496,6 +548,7 @@ private:
 
     OnPolicySettings settings_;
     std::size_t observation_size_;
+    std::size_t first_env_;  // this rank's first environment (0 unless data-parallel)
     VectorEnv<Env> envs_;
     ObservationNormalizer normalizer_;
     RewardScaler reward_scaler_;
@@ -519,6 +572,7 @@ private:
     std::vector<Eigen::Index> sources_;
     Eigen::MatrixXd perturbed_next_;
     mutable Eigen::MatrixXd value_residual_;
+    std::vector<std::size_t> gather_bytes_;  // gather_rollout's block sizes
 };
 
 /// Runs `learner.iterate()` until the next iteration would exceed `total_steps` environment

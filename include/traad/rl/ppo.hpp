@@ -23,7 +23,9 @@
 /// `gradient_chunk` consecutive samples, each computed on its own (forward and backward passes of
 /// both networks) and added in piece order; with `common.threads` = P > 1 the pieces are shared
 /// among P threads. The pieces do not depend on P, so neither does any bit of a run; a minibatch
-/// no wider than one piece is computed exactly as in one pass.
+/// no wider than one piece is computed exactly as in one pass. In a data-parallel run of K ranks
+/// (`common.parallel`, rl/data_parallel.hpp) rank r takes samples ⌊rn/K⌋ … ⌊(r+1)n/K⌋ − 1 of each
+/// minibatch of n, in such pieces, and the K partial sums are added over the ranks (DD-PPO).
 
 #include <algorithm>
 #include <cmath>
@@ -163,16 +165,19 @@ private:
                 }
                 const bool last_epoch = epoch + 1 == settings_.epochs;
                 minibatch_gradient(n, mean_a, std_a, last_epoch);
-                double surrogate = 0.0;
+                double surrogate = 0.0, mb_clipped = 0.0, mb_ratios = 0.0;
                 gradient_.setZero();
                 for (const Chunk& c : chunks_) {
                     gradient_ += c.gradient;
                     surrogate += c.surrogate;
                     if (last_epoch) {
-                        clipped += c.clipped;
-                        ratios += static_cast<double>(c.size);
+                        mb_clipped += c.clipped;
+                        mb_ratios += static_cast<double>(c.size);
                     }
                 }
+                if (settings_.common.parallel.distributed()) sum_over_ranks(surrogate, mb_clipped, mb_ratios);
+                clipped += mb_clipped;
+                ratios += mb_ratios;
                 // Entropy bonus: ∂(−c_H H)/∂log σ_k = −c_H.
                 gradient_.segment(p - static_cast<Eigen::Index>(policy.action_size()),
                                   static_cast<Eigen::Index>(policy.action_size()))
@@ -194,6 +199,21 @@ private:
         stats.entropy = policy.entropy(core_.policy_parameters());
     }
 
+    // Data-parallel: the ranks' partial gradients and sums of one minibatch added over the ranks
+    // (rl/data_parallel.hpp), one call of parallel.sum.
+    void sum_over_ranks(double& surrogate, double& clipped, double& ratios) {
+        const auto g = gradient_.size();
+        reduce_.resize(g + 4);
+        reduce_.head(g) = gradient_;
+        reduce_.tail(4) << surrogate, clipped, ratios, value_loss_sum_;
+        settings_.common.parallel.sum({reduce_.data(), static_cast<std::size_t>(reduce_.size())});
+        gradient_ = reduce_.head(g);
+        surrogate = reduce_(g);
+        clipped = reduce_(g + 1);
+        ratios = reduce_(g + 2);
+        value_loss_sum_ = reduce_(g + 3);
+    }
+
     // One piece of a minibatch: its gradient [∂L/∂θ_π, c_V ∂L_V/∂θ_v] and its sums.
     struct Chunk {
         std::size_t first = 0, size = 0, critic_size = 0;
@@ -209,17 +229,19 @@ private:
         Eigen::VectorXd log_prob, weights;
     };
 
-    // Fills chunks_ with the minibatch's pieces (class comment), computed on the pool.
+    // Fills chunks_ with the pieces of this rank's share of the minibatch (all of it on one rank;
+    // class comment), computed on the pool.
     void minibatch_gradient(std::size_t n, double mean_a, double std_a, bool last_epoch) {
         const std::size_t width = settings_.gradient_chunk;
-        const std::size_t count = (n + width - 1) / width;
+        const auto [lo, hi] = settings_.common.parallel.share(n);
+        const std::size_t count = (hi - lo + width - 1) / width;
         const auto p = core_.policy_parameters().size();
         const auto v = core_.critic_parameters().size();
         chunks_.resize(count);
         for (std::size_t k = 0; k < count; ++k) {
             Chunk& c = chunks_[k];
-            c.first = k * width;
-            c.size = std::min(width, n - c.first);
+            c.first = lo + k * width;
+            c.size = std::min(width, hi - c.first);
             const auto critic_end = static_cast<std::size_t>(critic_count_);
             c.critic_size = critic_end > c.first ? std::min(c.size, critic_end - c.first) : 0;
             c.gradient.resize(p + v);
@@ -315,6 +337,7 @@ private:
     std::vector<Part> parts_;
     std::vector<Chunk> chunks_;
     double value_loss_sum_ = 0.0;
+    Eigen::VectorXd reduce_;  // sum_over_ranks's message
 };
 
 }  // namespace traad

@@ -1,0 +1,162 @@
+// Data-parallel PPO and TRPO (rl/data_parallel.hpp, mpi/data_parallel.hpp) under
+// `mpirun -n 2`: every rank also trains the same run alone (one process, the default
+// DataParallel) and compares. Checks are CHECKs, never REQUIREs, so that every rank reaches
+// every collective call; a failure on any rank fails the test (main).
+#define DOCTEST_CONFIG_IMPLEMENT
+#include <doctest/doctest.h>
+
+#include <mpi.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "rl_tasks.hpp"
+#include "traad/mpi/data_parallel.hpp"
+#include "traad/rl/ppo.hpp"
+#include "traad/rl/trpo.hpp"
+
+namespace {
+
+using traad::test::make_target_speed_env;
+
+// DiffPPO with observation normalisation and reward scaling, so that every gathered array and
+// the perturbed samples take part: B = 4 environments, 3 iterations of T = 100 steps each (one
+// whole episode), minibatches of 64 computed in pieces of 16.
+traad::OnPolicySettings common_settings() {
+    traad::OnPolicySettings c;
+    c.environments = 4;
+    c.steps_per_update = 100;
+    c.total_steps = 3 * 400;
+    c.hidden = {16, 16};
+    c.normalize_observations = true;
+    c.scale_rewards = true;
+    c.enhancement.enabled = true;
+    c.enhancement.delta = 0.1;
+    c.seed = 11;
+    return c;
+}
+
+traad::PpoSettings ppo_settings() {
+    traad::PpoSettings s;
+    s.common = common_settings();
+    s.epochs = 4;
+    s.minibatch_size = 64;
+    s.gradient_chunk = 16;
+    return s;
+}
+
+// max |a − b| / max(1, max |a|).
+double relative_difference(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+    return (a - b).cwiseAbs().maxCoeff() / std::max(1.0, a.cwiseAbs().maxCoeff());
+}
+
+// Whether `theta` is the same, bit for bit, on every rank.
+bool same_on_every_rank(const Eigen::VectorXd& theta) {
+    Eigen::VectorXd lo = theta, hi = theta;
+    const int n = static_cast<int>(theta.size());
+    MPI_Allreduce(MPI_IN_PLACE, lo.data(), n, MPI_DOUBLE, MPI_MIN, MPI_COMM_WORLD);
+    MPI_Allreduce(MPI_IN_PLACE, hi.data(), n, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+    return lo == theta && hi == theta;
+}
+
+}  // namespace
+
+TEST_CASE("data-parallel PPO: the rollout is the one-process rollout, the run agrees to rounding") {
+    const auto env = make_target_speed_env();
+    for (const auto summation : {traad::mpi::Summation::Allreduce, traad::mpi::Summation::RankOrder}) {
+        CAPTURE(static_cast<int>(summation));
+        traad::Ppo alone(env, ppo_settings());
+        traad::PpoSettings s = ppo_settings();
+        s.common.parallel = traad::mpi::data_parallel(MPI_COMM_WORLD, summation);
+        traad::Ppo spread(env, s);
+        CHECK(spread.core().environments().size() == 4 / s.common.parallel.ranks);
+
+        // Iteration 1 starts from the same parameters: the gathered rollout and the batch built
+        // from it are the one-process ones, bit for bit.
+        const auto a = alone.iterate();
+        const auto b = spread.iterate();
+        const traad::RolloutBuffer& ra = alone.core().buffer();
+        const traad::RolloutBuffer& rb = spread.core().buffer();
+        CHECK(ra.observations == rb.observations);
+        CHECK(ra.rewards == rb.rewards);
+        CHECK(ra.reward_gradients == rb.reward_gradients);
+        CHECK(ra.next_observation_gradients == rb.next_observation_gradients);
+        CHECK(ra.episode_end == rb.episode_end);
+        CHECK(ra.batch_advantages == rb.batch_advantages);
+        CHECK(a.episodes == b.episodes);
+        CHECK(a.perturbed_samples == b.perturbed_samples);
+        CHECK(a.mean_return == doctest::Approx(b.mean_return).epsilon(1e-12));
+
+        // The minibatch gradients differ in their summation order only.
+        const double first = relative_difference(alone.policy_parameters(), spread.policy_parameters());
+        CHECK(first <= 1e-12);
+        alone.iterate();
+        spread.iterate();
+        alone.iterate();
+        spread.iterate();
+        const double policy = relative_difference(alone.policy_parameters(), spread.policy_parameters());
+        const double critic = relative_difference(alone.critic_parameters(), spread.critic_parameters());
+        MESSAGE("rank count 1 vs " << s.common.parallel.ranks << ": relative parameter difference after 1 iteration "
+                                   << first << ", after 3: policy " << policy << ", critic " << critic);
+        CHECK(policy <= 1e-12);  // measured: 2e-16 (docs/mpi.md)
+        CHECK(critic <= 1e-12);
+        CHECK(same_on_every_rank(spread.policy_parameters()));
+        CHECK(same_on_every_rank(spread.critic_parameters()));
+    }
+}
+
+TEST_CASE("data-parallel TRPO: only the rollout is spread, the run is the one-process run bit for bit") {
+    const auto env = make_target_speed_env();
+    traad::TrpoSettings s;
+    s.common = common_settings();
+    traad::Trpo alone(env, s);
+    s.common.parallel = traad::mpi::data_parallel();
+    traad::Trpo spread(env, s);
+    traad::train(alone);
+    traad::train(spread);
+    CHECK(alone.policy_parameters() == spread.policy_parameters());
+    CHECK(alone.critic_parameters() == spread.critic_parameters());
+    CHECK(alone.normalizer().statistics().mean() == spread.normalizer().statistics().mean());
+}
+
+TEST_CASE("data-parallel settings: bad input and checkpoints") {
+    const auto env = make_target_speed_env();
+    traad::PpoSettings s = ppo_settings();
+    s.common.parallel = traad::mpi::data_parallel();
+    if (s.common.parallel.ranks > 1) {
+        s.common.environments = s.common.parallel.ranks - 1;
+        s.common.total_steps = s.common.environments * s.common.steps_per_update;
+        CHECK_THROWS_WITH_AS(traad::Ppo(env, s), doctest::Contains("environments"), traad::InvalidArgument);
+        s = ppo_settings();
+        s.common.parallel = traad::mpi::data_parallel();
+        traad::Ppo spread(env, s);
+        spread.iterate();
+        CHECK_THROWS_AS(spread.save_checkpoint("never_written.txt"), std::logic_error);
+    }
+    traad::PpoSettings t = ppo_settings();
+    t.common.parallel.ranks = 2;  // no collectives given
+    CHECK_THROWS_WITH_AS(traad::Ppo(env, t), doctest::Contains("parallel.sum and parallel.gather"), traad::InvalidArgument);
+    t.common.parallel = {};
+    t.common.parallel.rank = 3;
+    CHECK_THROWS_WITH_AS(traad::Ppo(env, t), doctest::Contains("parallel.rank"), traad::InvalidArgument);
+}
+
+int main(int argc, char** argv) {
+    MPI_Init(&argc, &argv);
+    int failed = 0;
+    {
+        doctest::Context context(argc, argv);
+        int rank = 0;
+        MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+        if (rank != 0) context.setOption("out", "/dev/null");  // one report, rank 0's (every rank checks)
+        failed = context.run();
+    }
+    int worst = failed;
+    MPI_Allreduce(&failed, &worst, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
+    MPI_Finalize();
+    return worst != 0 ? 1 : 0;
+}
