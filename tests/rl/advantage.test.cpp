@@ -1,4 +1,4 @@
-// GAE (rl/advantage.hpp) on a hand-computed rollout with a termination and a truncation.
+// GAE (rl/advantage.hpp) on a hand-computed rollout with a termination and a truncation, exactly.
 #include <doctest/doctest.h>
 
 #include <vector>
@@ -8,27 +8,27 @@
 #include "traad/core/errors.hpp"
 #include "traad/rl/advantage.hpp"
 
-TEST_CASE("GAE stops at a termination, bootstraps a truncation and the rollout's end") {
+TEST_CASE("GAE stops at a termination, bootstraps a truncation and the rollout's end: exact hand values") {
     // Steps 0-1: episode 1, terminated at step 1. Steps 2-3: episode 2, truncated at step 3.
-    // Step 4: episode 3 continues past the rollout.
+    // Step 4: episode 3 runs past the rollout. Every number is a dyadic fraction, so the
+    // arithmetic below is exact in double precision and the comparison is ==.
     Eigen::VectorXd r(5), v(5), vn(5), a(5);
     r << 1.0, 2.0, 0.5, -1.0, 3.0;
-    v << 0.2, 0.4, 0.6, 0.8, 1.0;
-    vn << 0.4, 9.0, 0.8, 1.5, 2.0;  // V(s'_1) = 9 must be ignored (terminated)
+    v << 0.25, 0.5, 0.75, 1.0, 1.25;
+    vn << 0.5, 8.0, 1.0, 1.5, 2.0;  // V(s'_1) = 8 must be ignored (terminated)
     const std::vector<unsigned char> term{0, 1, 0, 0, 0};
     const std::vector<unsigned char> end{0, 1, 0, 1, 0};
-    const double g = 0.9, l = 0.8;
-    traad::generalized_advantages(r, v, vn, term, end, g, l, a);
-    const double d4 = 3.0 + g * 2.0 - 1.0;
-    const double d3 = -1.0 + g * 1.5 - 0.8;  // bootstrapped from the truncated episode's last state
-    const double d2 = 0.5 + g * 0.8 - 0.6;
-    const double d1 = 2.0 - 0.4;
-    const double d0 = 1.0 + g * 0.4 - 0.2;
-    CHECK(a(4) == doctest::Approx(d4));
-    CHECK(a(3) == doctest::Approx(d3));
-    CHECK(a(2) == doctest::Approx(d2 + g * l * d3));
-    CHECK(a(1) == doctest::Approx(d1));
-    CHECK(a(0) == doctest::Approx(d0 + g * l * d1));
+    traad::generalized_advantages(r, v, vn, term, end, 0.5, 0.5, a);
+    // δ4 = 3 + 0.5·2 − 1.25 = 2.75                  A4 = δ4 = 2.75 (the rollout's end bootstraps in δ)
+    // δ3 = −1 + 0.5·1.5 − 1 = −1.25                 A3 = δ3 = −1.25 (truncated: no carry from step 4)
+    // δ2 = 0.5 + 0.5·1 − 0.75 = 0.25                A2 = 0.25 + 0.25·(−1.25) = −0.0625
+    // δ1 = 2 + 0 − 0.5 = 1.5 (terminated)           A1 = 1.5
+    // δ0 = 1 + 0.5·0.5 − 0.25 = 1                   A0 = 1 + 0.25·1.5 = 1.375
+    CHECK(a(4) == 2.75);
+    CHECK(a(3) == -1.25);
+    CHECK(a(2) == -0.0625);
+    CHECK(a(1) == 1.5);
+    CHECK(a(0) == 1.375);
 }
 
 TEST_CASE("GAE with lambda 1 is the discounted return minus the value; bad input throws") {
@@ -38,7 +38,7 @@ TEST_CASE("GAE with lambda 1 is the discounted return minus the value; bad input
     vn << 0.0, 0.0, 5.0;
     const std::vector<unsigned char> none(3, 0);
     traad::generalized_advantages(r, v, vn, none, none, 0.5, 1.0, a);
-    CHECK(a(0) == doctest::Approx(1.0 + 0.5 + 0.25 + 0.125 * 5.0));
+    CHECK(a(0) == 1.0 + 0.5 + 0.25 + 0.125 * 5.0);  // 2.375, exact (dyadic)
     CHECK_THROWS_AS(traad::generalized_advantages(r, v, vn.head(2), none, none, 0.5, 1.0, a), traad::InvalidArgument);
     CHECK_THROWS_AS(traad::generalized_advantages(r, v, vn, none, none, 1.5, 1.0, a), traad::InvalidArgument);
     CHECK_THROWS_AS(traad::generalized_advantages(r, v, vn, none, none, 0.5, -0.1, a), traad::InvalidArgument);

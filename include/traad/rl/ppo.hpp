@@ -40,6 +40,7 @@
 #include "traad/core/worker_pool.hpp"
 #include "traad/env/environment.hpp"
 #include "traad/rl/adam.hpp"
+#include "traad/rl/gaussian_policy.hpp"
 #include "traad/rl/on_policy.hpp"
 
 namespace traad {
@@ -71,6 +72,50 @@ struct PpoSettings {
         detail::require_non_negative(ctx, "entropy_coefficient", entropy_coefficient);
     }
 };
+
+/// Sums over the samples of one piece of a PPO minibatch (`ppo_surrogate_weights`).
+struct PpoSurrogateSums {
+    double surrogate = 0.0;     ///< Σ_j min(ρ_j Â_j, clip(ρ_j, 1 − ε, 1 + ε) Â_j)
+    double outside_clip = 0.0;  ///< how many ρ_j lie outside [1 − ε, 1 + ε]
+};
+
+/// The per-sample weights of PPO's clipped-surrogate gradient, for samples j of a minibatch of
+/// `minibatch_size` samples (`Ppo` calls it on each piece of its minibatch): with
+/// ρ_j = exp(log_prob_j − old_log_prob_j) and Â_j = (advantage_j − mean)/std_dev,
+///
+///     weights_j = ∂/∂log π_j of −(1/minibatch_size) min(ρ_j Â_j, clip(ρ_j, 1 − ε, 1 + ε) Â_j)
+///               = −ρ_j Â_j / minibatch_size   where the unclipped term is the min (ties included),
+///                 0                             where the clipped one is (the clip is active),
+///
+/// so `GaussianPolicy::backward_log_prob` with these weights gives the piece's part of ∂L_π/∂θ.
+/// `weights` must have the samples' size.
+inline PpoSurrogateSums ppo_surrogate_weights(const Eigen::Ref<const Eigen::VectorXd>& log_prob,
+                                              const Eigen::Ref<const Eigen::VectorXd>& old_log_prob,
+                                              const Eigen::Ref<const Eigen::VectorXd>& advantages, double mean,
+                                              double std_dev, double clip, std::size_t minibatch_size,
+                                              Eigen::Ref<Eigen::VectorXd> weights) {
+    PpoSurrogateSums sums;
+    const double lo = 1.0 - clip;
+    const double hi = 1.0 + clip;
+    for (Eigen::Index j = 0; j < log_prob.size(); ++j) {
+        const double adv = (advantages(j) - mean) / std_dev;
+        const double ratio = std::exp(log_prob(j) - old_log_prob(j));
+        const double clipped_ratio = std::clamp(ratio, lo, hi);
+        const bool active = ratio * adv > clipped_ratio * adv;  // the clipped term is the min
+        sums.surrogate += std::min(ratio * adv, clipped_ratio * adv);
+        // ∂(−min)/∂log π = −ρ Â where the unclipped term is selected, else 0.
+        weights(j) = active ? 0.0 : -ratio * adv / static_cast<double>(minibatch_size);
+        if (ratio < lo || ratio > hi) sums.outside_clip += 1.0;
+    }
+    return sums;
+}
+
+/// Adds the gradient of PPO's entropy bonus −c_H H(π_θ) to `policy_gradient` (the policy's
+/// parameters): H = Σ_k log σ_k + const, so ∂(−c_H H)/∂log σ_k = −c_H and nothing else.
+inline void add_entropy_bonus_gradient(const GaussianPolicy& policy, double entropy_coefficient,
+                                       Eigen::Ref<Eigen::VectorXd> policy_gradient) {
+    policy_gradient.tail(static_cast<Eigen::Index>(policy.action_size())).array() -= entropy_coefficient;
+}
 
 /// PPO / DiffPPO on an `Environment` (file comment). The environment given is the prototype of the
 /// `settings.common.environments` copies the learner steps (it is not stepped itself).
@@ -178,10 +223,7 @@ private:
                 if (settings_.common.parallel.distributed()) sum_over_ranks(surrogate, mb_clipped, mb_ratios);
                 clipped += mb_clipped;
                 ratios += mb_ratios;
-                // Entropy bonus: ∂(−c_H H)/∂log σ_k = −c_H.
-                gradient_.segment(p - static_cast<Eigen::Index>(policy.action_size()),
-                                  static_cast<Eigen::Index>(policy.action_size()))
-                    .array() -= settings_.entropy_coefficient;
+                add_entropy_bonus_gradient(policy, settings_.entropy_coefficient, gradient_.head(p));
                 stats.policy_loss = -surrogate / static_cast<double>(n);
                 if (critic_count_ > 0) stats.value_loss = value_loss_sum_ / static_cast<double>(critic_count_);
 
@@ -266,20 +308,11 @@ private:
         part.policy.log_prob(core_.policy_parameters(), mb_observations_.middleCols(first, size),
                              mb_actions_.middleCols(first, size), part.policy_ws, part.log_prob);
         part.weights.resize(size);
-        c.surrogate = 0.0;
-        c.clipped = 0.0;
-        const double lo = 1.0 - settings_.clip;
-        const double hi = 1.0 + settings_.clip;
-        for (Eigen::Index j = 0; j < size; ++j) {
-            const double adv = (mb_advantages_(first + j) - mean_a) / std_a;
-            const double ratio = std::exp(part.log_prob(j) - mb_log_probs_(first + j));
-            const double clipped_ratio = std::clamp(ratio, lo, hi);
-            const bool active = ratio * adv > clipped_ratio * adv;  // the clipped term is the min
-            c.surrogate += std::min(ratio * adv, clipped_ratio * adv);
-            // ∂(−min)/∂log π = −ρ Â where the unclipped term is selected, else 0.
-            part.weights(j) = active ? 0.0 : -ratio * adv / static_cast<double>(n);
-            if (last_epoch && (ratio < lo || ratio > hi)) c.clipped += 1.0;
-        }
+        const PpoSurrogateSums sums =
+            ppo_surrogate_weights(part.log_prob, mb_log_probs_.segment(first, size), mb_advantages_.segment(first, size),
+                                  mean_a, std_a, settings_.clip, n, part.weights);
+        c.surrogate = sums.surrogate;
+        c.clipped = last_epoch ? sums.outside_clip : 0.0;
         part.policy.backward_log_prob(core_.policy_parameters(), mb_actions_.middleCols(first, size), part.weights,
                                       part.policy_ws, c.gradient.head(p));
         c.value_loss = 0.0;

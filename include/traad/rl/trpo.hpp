@@ -29,6 +29,8 @@
 #include "traad/core/errors.hpp"
 #include "traad/env/environment.hpp"
 #include "traad/rl/adam.hpp"
+#include "traad/rl/gaussian_policy.hpp"
+#include "traad/rl/mlp.hpp"
 #include "traad/rl/on_policy.hpp"
 
 namespace traad {
@@ -79,6 +81,49 @@ void conjugate_gradient(Apply&& apply, const Eigen::Ref<const Eigen::VectorXd>& 
         p = r + (rr_next / rr) * p;
         rr = rr_next;
     }
+}
+
+/// (F + c I) v into `out`: the damped Fisher-vector product whose system TRPO's conjugate
+/// gradient solves, F the policy's Fisher matrix at θ on the batch `states` (its analytic product,
+/// gaussian_policy.hpp) and c the damping (`TrpoSettings::cg_damping`).
+inline void damped_fisher_vector_product(const GaussianPolicy& policy, const Eigen::Ref<const Eigen::VectorXd>& theta,
+                                         const Eigen::Ref<const Eigen::MatrixXd>& states, double damping,
+                                         const Eigen::Ref<const Eigen::VectorXd>& v, MlpWorkspace& ws,
+                                         Eigen::Ref<Eigen::VectorXd> out) {
+    policy.fisher_vector_product(theta, states, v, ws, out);
+    out += damping * v;
+}
+
+/// The outcome of `trpo_line_search`.
+struct TrpoLineSearch {
+    std::size_t backtracks = 0;  ///< the accepted trial k, or `steps` when none was accepted
+    double kl = 0.0;             ///< KL at the accepted θ (0 when none was)
+    double surrogate = 0.0;      ///< L at the accepted θ (L_old when none was)
+};
+
+/// TRPO's backtracking line search: for k = 0 … steps − 1 tries θ = θ_old + backtrack^k · scale ·
+/// direction (into `theta`) and accepts the first with `kl(θ)` finite and <= `max_kl` and
+/// `surrogate(θ)` > `l_old` (strictly: a step that does not improve L is refused). When no trial
+/// is accepted, `theta` is left equal to θ_old. Both callables are evaluated at every trial, the
+/// KL first.
+template <class Kl, class Surrogate>
+TrpoLineSearch trpo_line_search(const Eigen::Ref<const Eigen::VectorXd>& theta_old,
+                                const Eigen::Ref<const Eigen::VectorXd>& direction, double scale, double l_old,
+                                double max_kl, std::size_t steps, double backtrack, Kl&& kl, Surrogate&& surrogate,
+                                Eigen::VectorXd& theta) {
+    TrpoLineSearch result{steps, 0.0, l_old};
+    double fraction = 1.0;
+    for (std::size_t k = 0; k < steps; ++k, fraction *= backtrack) {
+        theta = theta_old + (fraction * scale) * direction;
+        const double kl_new = kl(theta);
+        const double l_new = surrogate(theta);
+        if (std::isfinite(kl_new) && kl_new <= max_kl && l_new > l_old) {
+            result = {k, kl_new, l_new};
+            return result;
+        }
+    }
+    theta = theta_old;
+    return result;
 }
 
 /// TRPO / DiffTRPO on an `Environment` (file comment). The environment given is the prototype of the
@@ -164,8 +209,7 @@ private:
 
         const auto states = b.batch_observations.leftCols(t_real);
         const auto fisher = [&](const Eigen::VectorXd& v, Eigen::VectorXd& out) {
-            policy.fisher_vector_product(theta_old_, states, v, fisher_ws_, out);
-            out += settings_.cg_damping * v;
+            damped_fisher_vector_product(policy, theta_old_, states, settings_.cg_damping, v, fisher_ws_, out);
         };
         direction_.resize(theta.size());
         conjugate_gradient(fisher, gradient_, settings_.cg_iterations, direction_);
@@ -180,18 +224,13 @@ private:
         stats.policy_loss = -l_old;
         if (curvature > 0.0 && std::isfinite(curvature)) {
             const double scale = std::sqrt(2.0 * settings_.max_kl / curvature);
-            double fraction = 1.0;
-            for (std::size_t k = 0; k < settings_.line_search_steps; ++k, fraction *= settings_.backtrack) {
-                theta = theta_old_ + (fraction * scale) * direction_;
-                const double kl = policy.mean_kl(mean_old_, log_std_old_, theta, states, fisher_ws_);
-                const double l_new = surrogate(theta);
-                if (std::isfinite(kl) && kl <= settings_.max_kl && l_new > l_old) {
-                    backtracks_ = k;
-                    stats.approx_kl = kl;
-                    stats.policy_loss = -l_new;
-                    break;
-                }
-            }
+            const TrpoLineSearch found = trpo_line_search(
+                theta_old_, direction_, scale, l_old, settings_.max_kl, settings_.line_search_steps, settings_.backtrack,
+                [&](const Eigen::VectorXd& t) { return policy.mean_kl(mean_old_, log_std_old_, t, states, fisher_ws_); },
+                [&](const Eigen::VectorXd& t) { return surrogate(t); }, theta);
+            backtracks_ = found.backtracks;
+            stats.approx_kl = found.kl;
+            stats.policy_loss = -found.surrogate;
         }
         if (backtracks_ == settings_.line_search_steps) theta = theta_old_;
         stats.entropy = policy.entropy(theta);
