@@ -45,8 +45,10 @@ TEST_CASE("uniform_draw over steps and vehicles is uniform and uncorrelated") {
     }
     CHECK(outside == 0);
     const double N = static_cast<double>(n);
-    CHECK(sum / N == doctest::Approx(0.5).epsilon(0.005));
-    CHECK(sum2 / N - (sum / N) * (sum / N) == doctest::Approx(1.0 / 12.0).epsilon(0.01));
+    // Within 4 standard errors: the mean of N uniforms has variance 1/(12 N); their variance
+    // estimate has variance (μ4 − σ⁴)/N = (1/80 − 1/144)/N = 1/(180 N).
+    CHECK(std::abs(sum / N - 0.5) <= 4.0 / std::sqrt(12.0 * N));
+    CHECK(std::abs(sum2 / N - (sum / N) * (sum / N) - 1.0 / 12.0) <= 4.0 / std::sqrt(180.0 * N));
     double chi2 = 0.0;
     for (double c : count) chi2 += (c - N / bins) * (c - N / bins) / (N / bins);
     CHECK(chi2 < 43.8);  // the 0.1 % quantile of chi-square with 19 degrees of freedom

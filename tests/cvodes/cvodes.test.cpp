@@ -72,10 +72,16 @@ std::vector<CvodesOptions> every_method() {
     return all;
 }
 
-// The global error of the solution stays within a fixed multiple of the local tolerances asked
-// (the ring is linearly unstable, so errors grow over the horizon) and shrinks with them.
+// The global error of the solution stays within a multiple `max_error` of the local tolerances
+// asked and shrinks with them. The multiple is not a constant of the solver: the global error is
+// the local errors (each within rtol |y| + atol) carried and amplified by the flow, and the ring
+// is linearly unstable, so it grows with the horizon and depends on the scenario. Each bound is
+// about twice the largest e measured over the four methods and both tolerances (GCC 12, SUNDIALS
+// 6.4.1; the 260 m ring over 60 s: 54, BDF with KLU at 1e-9; the braking lane: 17; the 91 m ring:
+// 13; the ring of one vehicle: 4.7), so an accuracy lost by a factor of 2 fails, where the former
+// single bound of 200 let the small scenarios lose a factor of 10 or more.
 template <class Road>
-void check_against_rk4(const Road& road, const TrafficState<double>& s0, double t_end) {
+void check_against_rk4(const Road& road, const TrafficState<double>& s0, double t_end, double max_error) {
     const auto ref = rk4(road, s0, t_end);
     const std::vector<double> times{t_end};
     for (CvodesOptions o : every_method()) {
@@ -88,7 +94,7 @@ void check_against_rk4(const Road& road, const TrafficState<double>& s0, double 
             traad::Cvodes cv{traad::Idm<>{}, road, o};
             const auto sol = cv.integrate(s0, 0.0, times);
             const double e = error_in_tolerances(sol.state, ref, tol, tol);
-            CHECK(e <= 200.0);
+            CHECK(e <= max_error);
             double absolute = 0.0;
             for (std::size_t i = 0; i < s0.size(); ++i) absolute = std::max(absolute, std::abs(sol.state.v[i] - ref.v[i]));
             if (tol < 1e-5) CHECK(absolute < previous_error / 100.0);  // 10⁴× tighter asked, ≥ 100× closer
@@ -102,11 +108,11 @@ void check_against_rk4(const Road& road, const TrafficState<double>& s0, double 
 TEST_CASE("Cvodes: the solution agrees with a small-step RK4 rollout within the tolerances asked") {
     const traad::Idm<> idm{};
     const traad::RingRoad ring{260.0};
-    check_against_rk4(ring, perturbed_ring(ring, idm), 60.0);
-    check_against_rk4(braking_lane, lane_start, 12.0);
+    check_against_rk4(ring, perturbed_ring(ring, idm), 60.0, 100.0);
+    check_against_rk4(braking_lane, lane_start, 12.0, 35.0);
     // An odd ring and a single vehicle following itself across the seam.
-    check_against_rk4(traad::RingRoad{91.0}, perturbed_ring(traad::RingRoad{91.0}, idm, 7), 30.0);
-    check_against_rk4(traad::RingRoad{40.0}, traad::RingRoad{40.0}.evenly_spaced(1, 1.0), 20.0);
+    check_against_rk4(traad::RingRoad{91.0}, perturbed_ring(traad::RingRoad{91.0}, idm, 7), 30.0, 30.0);
+    check_against_rk4(traad::RingRoad{40.0}, traad::RingRoad{40.0}.evenly_spaced(1, 1.0), 20.0, 10.0);
 }
 
 TEST_CASE("Cvodes: the observer sees t0 and every output time; stats count the work") {

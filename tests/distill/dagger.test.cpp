@@ -123,9 +123,20 @@ TEST_CASE("DAgger: the mixing schedule beta_i = beta0^i and the student's share 
     CHECK(run[3].beta == 0.125);
     CHECK(run[0].student_share == 0.0);
     CHECK(run[0].disagreement == 0.0);
+    // The student drives a step when that step's coin u ~ U[0, 1) is >= β_i. The coins come from
+    // one EnvRandom(seed), one per step from iteration 1 on (distill/dagger.hpp), so replaying them
+    // gives the share exactly. As a binomial share of n = steps (<= 100) draws it also lies within
+    // 4 standard errors √(β (1 − β)/n) of 1 − β_i: 0.2 at β = 0.5, 0.13 at β = 0.125 (the old bound,
+    // 25 % relative with doctest's scale of 1, allowed about 0.4).
+    traad::EnvRandom coin(s.seed);
     for (std::size_t i = 1; i < 4; ++i) {
         CAPTURE(i);
-        CHECK(run[i].student_share == doctest::Approx(1.0 - run[i].beta).epsilon(0.25));
+        std::size_t student = 0;
+        for (std::size_t k = 0; k < run[i].steps; ++k) student += coin.uniform() < run[i].beta ? 0 : 1;
+        const double n = static_cast<double>(run[i].steps);
+        CHECK(run[i].student_share == static_cast<double>(student) / n);
+        CHECK(std::abs(run[i].student_share - (1.0 - run[i].beta)) <=
+              4.0 * std::sqrt(run[i].beta * (1.0 - run[i].beta) / n));
         CHECK(run[i].dataset_size == run[i - 1].dataset_size + run[i].steps);
         CHECK(run[i].steps <= 100);
         CHECK(run[i].disagreement > 0.0);

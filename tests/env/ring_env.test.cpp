@@ -320,22 +320,35 @@ TEST_CASE("Noise: seeded per environment, scaled by sqrt(dt), and absent at sigm
     auto noisy = short_ring(0, 50), quiet = short_ring(0, 50);
     quiet.env.noise = 0.0;
     traad::RingEnv<> a{noisy}, b{quiet};
-    a.reset(8);
-    b.reset(8);
     // One step from the same standing start: without noise every human computes the same IDM
-    // acceleration from the same spacing; with noise they differ by √dt σ ξ_i.
-    const auto& ra = a.step(0.0);
-    const auto& rb = b.step(0.0);
+    // acceleration from the same spacing; with noise they differ by √dt σ ξ_i. Humans 2..21 (1 is
+    // behind the bunching gap too) of 50 episodes: n = 1000 draws of x = s ξ, s = √0.1 · 0.2 =
+    // 0.0632456 m/s². The mean square m = Σx²/n has E m = s² and Var m = 2 s⁴/n (E ξ⁴ = 3), so
+    // RMS = √m has the standard error s/√(2n) = 0.0014142 (delta method) and the mean x̄ has
+    // s/√n = 0.0020; each is checked within 4 standard errors (0.0057 and 0.0080, 9 % of s). A
+    // scale off by 20 % is 9 standard errors away and fails; σ dt or σ without √dt are off by 3×.
+    constexpr int episodes = 50;
+    constexpr double s = 0.06324555320336759;  // √0.1 · 0.2
     double sum = 0.0, sum_sq = 0.0;
-    for (std::size_t i = 2; i < 22; ++i) {  // humans 2..21 (1 is behind the bunching gap too)
-        const double diff = (ra.info.state.v[i] - rb.info.state.v[i]) / 0.1;  // the noise, m/s²
-        sum += diff;
-        sum_sq += diff * diff;
-        CHECK(rb.info.state.v[i] == doctest::Approx(rb.info.state.v[2]).epsilon(1e-12));
+    int count = 0;
+    for (int e = 0; e < episodes; ++e) {
+        a.reset(8 + static_cast<std::uint64_t>(e));
+        b.reset(8 + static_cast<std::uint64_t>(e));
+        const auto& ra = a.step(0.0);
+        const auto& rb = b.step(0.0);
+        for (std::size_t i = 2; i < 22; ++i) {
+            const double diff = (ra.info.state.v[i] - rb.info.state.v[i]) / 0.1;  // the noise, m/s²
+            sum += diff;
+            sum_sq += diff * diff;
+            ++count;
+            CHECK(rb.info.state.v[i] == doctest::Approx(rb.info.state.v[2]).epsilon(1e-12));
+        }
     }
-    const double rms = std::sqrt(sum_sq / 20.0);
-    CHECK(rms > 0.02);   // √0.1 · 0.2 = 0.063 m/s²
-    CHECK(rms < 0.15);
+    const double n = static_cast<double>(count);
+    REQUIRE(count == 1000);
+    const double rms = std::sqrt(sum_sq / n);
+    CHECK(std::abs(rms - s) <= 4.0 * s / std::sqrt(2.0 * n));
+    CHECK(std::abs(sum / n) <= 4.0 * s / std::sqrt(n));
 }
 
 TEST_CASE("FLOW's ring reward penalises the policy's action, not the gate's command") {

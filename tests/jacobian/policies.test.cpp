@@ -114,24 +114,62 @@ TEST_CASE("Jacobian policies agree with FLOW's floored interaction term") {
     }
 }
 
-TEST_CASE("The step Jacobian of the ring has the seam block and the clip zeroes rows") {
-    const traad::Idm<> idm{};
+TEST_CASE("The step Jacobian of the ring: hand-computed seam block and spacings, the clip zeroes rows") {
+    const traad::Idm<> idm{};  // v0 = 30, T = 1, a = 1, b = 1.5, δ = 4, s0 = 2, l = 5
     const traad::RingRoad ring{100.0};
-    TrafficState<double> s = ring.evenly_spaced(4, 5.0);
+    TrafficState<double> s = ring.evenly_spaced(4, 5.0);  // x = 75, 50, 25, 0 (exact)
     s.v[2] = 0.0;
-    s.x[2] = s.x[1] - 5.5;  // 0.5 m behind its leader while standing: its Euler step clips
+    s.x[2] = s.x[1] - 5.5;  // 44.5: 0.5 m behind its leader while standing: its Euler step clips
+    s.v[3] = 3.0;           // vehicle 0's leader across the seam drives slower than vehicle 0
+    // The road: vehicle 0 follows vehicle 3 across the seam at x_3 + L − x_0 = 0 + 100 − 75 = 25 m.
+    traad::Leaders<double> l;
+    ring.leaders(s, 0.0, l);
+    CHECK(l.index == std::vector<int>{3, 0, 1, 2});
+    CHECK(l.spacing == std::vector<double>{25.0, 25.0, 5.5, 44.5});
+    CHECK(l.v_lead == std::vector<double>{3.0, 5.0, 5.0, 0.0});
+
     StepJacobian<double> J;
     TrafficState<double> next;
     traad::step(idm, ring, traad::ExplicitEuler{0.1}, s, 0.0, next, J, traad::jacobian::Analytic{});
     const Eigen::MatrixXd D = J.to_dense();
-    // Vehicle 0 follows vehicle 3 across the seam: rows 0..1, columns 6..7.
-    CHECK(D(1, 6) != 0.0);
-    CHECK(D(1, 7) != 0.0);
-    // The clipped vehicle's speed row is zero; its position row is [.. 1 dt ..].
+    // Hand values (python3, decimal to 40 digits), c = 1/(2√(ab)) = 1/(2√1.5) = 0.408248290463863, dt = 0.1:
+    // vehicle 0: v = 5, v_l = 3, gap 20. I = 5 + 5·2·c = 9.08248290463863, q = (2 + I)/20 = 0.55412414523193151
+    //   ∂a/∂s   = 2 q²/20                          = 0.030705356832901872
+    //   ∂a/∂v_l = (2 q/20) v c = 0.0554124145·2.0412414523 = 0.11311011749784269
+    //   ∂a/∂v   = −4 (1/6)³/30 − (2 q/20)(1 + (2·5 − 3) c) = −1/1620 − 0.0554124145·3.857738 = −0.21438386297079021
+    // The seam block (rows 0-1, columns 6-7 = vehicle 3) is [0 0; dt ∂a/∂s, dt ∂a/∂v_l], the own block
+    // [1 dt; −dt ∂a/∂s, 1 + dt ∂a/∂v]:
+    CHECK(D(0, 6) == 0.0);
+    CHECK(D(0, 7) == 0.0);
+    CHECK(D(1, 6) == doctest::Approx(0.0030705356832901872).epsilon(1e-14).scale(0.0));
+    CHECK(D(1, 7) == doctest::Approx(0.011311011749784269).epsilon(1e-14).scale(0.0));
+    CHECK(D(0, 0) == 1.0);
+    CHECK(D(0, 1) == 0.1);
+    CHECK(D(1, 0) == doctest::Approx(-0.0030705356832901872).epsilon(1e-14).scale(0.0));
+    CHECK(D(1, 1) == doctest::Approx(0.97856161370292098).epsilon(1e-14).scale(0.0));
+    // vehicle 1: v = v_l = 5, gap 20: I = 5, q = 0.35, ∂a/∂s = 2·0.1225/20 = 0.01225 → dt ∂a/∂s = 0.001225.
+    CHECK(D(3, 0) == doctest::Approx(0.001225).epsilon(1e-14).scale(0.0));
+    CHECK(D(3, 2) == doctest::Approx(-0.001225).epsilon(1e-14).scale(0.0));
+    // vehicle 3 behind the standing vehicle 2: v = 3, v_l = 0, gap 39.5: I = 3 + 9 c = 6.674234614174767,
+    //   q = 0.21960087630822195, dt ∂a/∂s = 0.1·2 q²/39.5 = 0.00024417491076121012,
+    //   dt ∂a/∂v_l = 0.1·(2 q/39.5)·3 c = 0.0013617977063878154
+    CHECK(D(7, 4) == doctest::Approx(0.00024417491076121012).epsilon(1e-14).scale(0.0));
+    CHECK(D(7, 5) == doctest::Approx(0.0013617977063878154).epsilon(1e-14).scale(0.0));
+    // Nothing else: each speed row has its own and its leader's block only (vehicle 2's is empty).
+    for (Eigen::Index row = 0; row < 8; ++row) {
+        CAPTURE(row);
+        const Eigen::Index nonzeros = (D.row(row).array() != 0.0).count();
+        CHECK(nonzeros == (row % 2 == 0 ? 2 : row == 5 ? 0 : 4));
+    }
+    // The clipped vehicle: v + a dt = 0 + (1 − (2/0.5)²)·0.1 = −1.5 < 0, so v' = 0, its speed row is
+    // zero and its position row is [.. 1 dt ..].
     CHECK(next.v[2] == 0.0);
     CHECK(D.row(5).cwiseAbs().maxCoeff() == 0.0);
     CHECK(D(4, 4) == 1.0);
-    CHECK(D(4, 5) == doctest::Approx(0.1));
+    CHECK(D(4, 5) == 0.1);
+    // The next state: x' = x + v dt, and vehicle 0's speed 5 + 0.69217482673270967·0.1.
+    CHECK(next.x[0] == 75.5);
+    CHECK(next.v[0] == doctest::Approx(5.0692174826732710).epsilon(1e-15).scale(0.0));
 }
 
 TEST_CASE("JVP and VJP of the structured Jacobian equal the dense products") {

@@ -186,3 +186,48 @@ TEST_CASE("Treiber 2000 preset holds the published values") {
     CHECK(p.comfortable_deceleration == 1.67);
     CHECK_NOTHROW(Idm<>{p});
 }
+
+TEST_CASE("IDM hand values with a leader at a different speed: the closing term v dv / (2 sqrt(ab))") {
+    // FLOW's highway set: v0 = 30, T = 1, a = 1, b = 1.5, δ = 4, s0 = 2. Independent arithmetic
+    // (python3, decimal to 40 digits): 2√(ab) = 2√1.5 = 2.449489742783178, c = 1/(2√(ab)) =
+    // 0.408248290463863, q = s*/s, r = v/v0.
+    const Idm<> idm{};
+    SUBCASE("closing in: v = 10, v_l = 6, s = 25") {
+        // I = v T + v Δv c = 10 + 10·4·0.408248290463863 = 10 + 16.329931618554521 = 26.329931618554521
+        // q = (2 + I)/25 = 1.1331972647421808,  r⁴ = (1/3)⁴ = 1/81 = 0.012345679012345679
+        // a = 1 − 1/81 − q² = 1 − 0.012345679012345679 − 1.2841358... = −0.29648171983150594
+        // ∂a/∂s   = 2 a q²/s                                   =  0.10273088326553282
+        // ∂a/∂v   = −a δ r³/v0 − (2 a q/s)(T + (2v − v_l) c)   = −4/810 − 0.0906557811793744·(1 + 14c) = −0.61373500040435216
+        // ∂a/∂v_l = (2 a q/s) v c = 0.0906557811793744·4.08248290463863 = 0.37010067687145673
+        const auto p = idm.partials(10.0, 6.0, 25.0);
+        CHECK(idm.acceleration(10.0, 6.0, 25.0) == doctest::Approx(-0.29648171983150594).epsilon(1e-14).scale(0.0));
+        CHECK(p.acceleration == doctest::Approx(-0.29648171983150594).epsilon(1e-14).scale(0.0));
+        CHECK(p.d_gap == doctest::Approx(0.10273088326553282).epsilon(1e-14).scale(0.0));
+        CHECK(p.d_speed == doctest::Approx(-0.61373500040435216).epsilon(1e-14).scale(0.0));
+        CHECK(p.d_leader_speed == doctest::Approx(0.37010067687145673).epsilon(1e-14).scale(0.0));
+    }
+    SUBCASE("a faster leader: v = 10, v_l = 14, s = 25, the paper's form and FLOW's floor") {
+        // I = 10 − 16.329931618554521 = −6.329931618554521 < 0.
+        // Paper's form: q = (2 + I)/25 = −0.17319726474218083, a = 1 − 1/81 − q² = 0.95765702847348125,
+        //   ∂a/∂v_l = (2 a q/s) v c = −0.013855781179374466·4.08248290463863 = −0.056565989795209935.
+        // Floored: I → 0, s* = s0 = 2, q = 0.08, a = 1 − 1/81 − 0.0064 = 0.98125432098765432, and
+        //   ∂a/∂v_l = 0, ∂a/∂v = −4/810 = −0.0049382716049382716 (free term only).
+        const auto p = idm.partials(10.0, 14.0, 25.0);
+        CHECK(p.acceleration == doctest::Approx(0.95765702847348125).epsilon(1e-14).scale(0.0));
+        CHECK(p.d_leader_speed == doctest::Approx(-0.056565989795209935).epsilon(1e-13).scale(0.0));
+        const Idm<> floored{with_floor(true)};
+        const auto f = floored.partials(10.0, 14.0, 25.0);
+        CHECK(floored.acceleration(10.0, 14.0, 25.0) == doctest::Approx(0.98125432098765432).epsilon(1e-15).scale(0.0));
+        CHECK(f.acceleration == doctest::Approx(0.98125432098765432).epsilon(1e-15).scale(0.0));
+        CHECK(f.d_leader_speed == 0.0);
+        CHECK(f.d_speed == doctest::Approx(-0.0049382716049382716).epsilon(1e-14).scale(0.0));
+        CHECK(f.d_gap == doctest::Approx(2.0 * 0.08 * 0.08 / 25.0).epsilon(1e-14).scale(0.0));  // 0.000512
+    }
+    SUBCASE("v = 20, v_l = 15, s = 40") {
+        // I = 20 + 20·5·c = 20 + 40.824829046386302 = 60.824829046386302, q = 62.8248.../40 = 1.5706207261596575
+        // r⁴ = (2/3)⁴ = 16/81 = 0.19753086419753086,  a = 1 − 16/81 − q² = −1.6643803296398208
+        CHECK(idm.acceleration(20.0, 15.0, 40.0) == doctest::Approx(-1.6643803296398208).epsilon(1e-14).scale(0.0));
+        // Equal speeds give no closing term: I = v T = 20, q = 22/40 = 0.55, a = 1 − 16/81 − 0.3025.
+        CHECK(idm.acceleration(20.0, 20.0, 40.0) == doctest::Approx(1.0 - 16.0 / 81.0 - 0.3025).epsilon(1e-15).scale(0.0));
+    }
+}

@@ -242,7 +242,11 @@ TEST_CASE("Krauss on a free road: v' = v_max - dt sigma a r, r uniform: mean, sp
         ++counted;
     }
     const double spread = dt * p.sigma * p.max_acceleration;  // 0.13 m/s
-    CHECK(sum / counted == doctest::Approx(p.max_speed - 0.5 * spread).epsilon(1e-3));
+    // v' = v_max − spread·r with r ~ U[0, 1) drawn afresh each step: n = 19900 independent samples
+    // of mean v_max − spread/2 and standard deviation spread/√12, so the sample mean's standard
+    // error is spread/√(12 n) = 2.7e-4 m/s; checked within 4 of them (the former 1e-3 relative
+    // tolerance, with doctest's scale of 1, allowed 0.029 m/s: 100 standard errors).
+    CHECK(std::abs(sum / counted - (p.max_speed - 0.5 * spread)) <= 4.0 * spread / std::sqrt(12.0 * counted));
     CHECK(lo >= p.max_speed - spread);
     CHECK(hi <= p.max_speed);
     CHECK(lo < p.max_speed - 0.99 * spread);  // the whole range is visited
@@ -567,4 +571,53 @@ TEST_CASE("Krauss rejects every bad parameter, naming it") {
     CHECK_NOTHROW(Krauss<>{ok});
     ok.sigma = 1.0;
     CHECK_NOTHROW(Krauss<>{ok});
+}
+
+TEST_CASE("Krauss hand values with a leader at a different speed (sigma = 0, dt = 0.1)") {
+    // SUMO's passenger type: a = 2.6, b = 4.5, b_e = 9, τ = 1, s0 = 2.5, v_max = 13.89; B = b dt = 0.45,
+    // ε = 0.001. The arithmetic (python3, decimal, the file comment's formulas):
+    const Krauss<> krauss{KraussParameters<>::deterministic()};
+    const VehicleContext ctx{0.0, 0};
+    SUBCASE("v = 10 behind a slower leader at 6, gap 20: the safe speed binds") {
+        // m = ⌊6/0.45⌋ = 13, brakeGap = 0.1 (13·6 − 0.45·13·14/2) = 0.1 (78 − 40.95) = 3.705
+        // G = 20 − 2.5 + 3.705 − 0.001 = 21.204
+        // disc = dt² + 4 (dt (2G/B − τ) + τ²) = 0.01 + 4 (0.1 (94.24 − 1) + 1) = 41.306, √ = 6.42697...
+        // n = ⌊½ − (1 − 6.42697/2)/0.1⌋ = ⌊22.63⌋ = 22,  h = ½·22·21·0.45·0.1 + 22·0.45·1 = 10.395 + 9.9 = 20.295
+        // v_safe = 22·0.45 + (21.204 − 20.295)/(2.2 + 1) = 9.9 + 0.909/3.2 = 10.1840625
+        // v' = max(v_min, v_pos): v_pos = min(13.89, 10 + 0.26, 10.1840625) = 10.1840625,
+        //      v_min = min(10 − 0.45, max(v_pos, 10 − 0.9)) = 9.55, so v' = 10.1840625
+        // ∂v'/∂s = w = 1/(n dt + τ) = 1/3.2 = 0.3125, ∂v'/∂v_l = w dt m = 0.3125·0.1·13 = 0.40625, ∂v'/∂v = 0
+        CHECK(krauss.safe_speed(20.0, 6.0, 0.1) == doctest::Approx(10.1840625).epsilon(1e-14).scale(0.0));
+        CHECK(krauss.next_speed(10.0, 6.0, 20.0, 0.1, ctx) == doctest::Approx(10.1840625).epsilon(1e-14).scale(0.0));
+        const auto p = krauss.partials(10.0, 6.0, 20.0, 0.1, ctx);
+        CHECK(p.speed == doctest::Approx(10.1840625).epsilon(1e-14).scale(0.0));
+        CHECK(p.d_gap == doctest::Approx(0.3125).epsilon(1e-14).scale(0.0));
+        CHECK(p.d_leader_speed == doctest::Approx(0.40625).epsilon(1e-14).scale(0.0));
+        CHECK(p.d_speed == 0.0);
+    }
+    SUBCASE("v = 8 behind a faster leader at 12, gap 9: the leader's brake gap makes room, a dt binds") {
+        // m = ⌊12/0.45⌋ = 26, brakeGap = 0.1 (26·12 − 0.45·26·27/2) = 0.1 (312 − 157.95) = 15.405
+        // G = 9 − 2.5 + 15.405 − 0.001 = 21.904, disc = 0.01 + 4 (0.1 (97.3511 − 1) + 1) = 42.5504444, n = 23
+        // h = ½·23·22·0.45·0.1 + 23·0.45 = 11.385 + 10.35 = 21.735
+        // v_safe = 10.35 + (21.904 − 21.735)/3.3 = 10.35 + 0.0512121... = 10.401212121212121
+        // v' = min(13.89, 8 + 2.6·0.1, v_safe) = 8.26 (v_min = 7.55)
+        CHECK(krauss.safe_speed(9.0, 12.0, 0.1) == doctest::Approx(10.401212121212121).epsilon(1e-14).scale(0.0));
+        CHECK(krauss.next_speed(8.0, 12.0, 9.0, 0.1, ctx) == doctest::Approx(8.26).epsilon(1e-15).scale(0.0));
+        const auto p = krauss.partials(8.0, 12.0, 9.0, 0.1, ctx);
+        CHECK(p.d_speed == 1.0);  // v + a dt
+        CHECK(p.d_gap == 0.0);
+        CHECK(p.d_leader_speed == 0.0);
+    }
+    SUBCASE("v = 10, 0.5 m beyond s0 behind a standing leader: the refinement asks for more than b_e") {
+        // m = 0, G = 3 − 2.5 − 0.001 = 0.499, disc = 0.01 + 4 (0.1 (2.21778 − 1) + 1) = 4.49711, n = 1,
+        // h = 0.45, v_safe = 0.45 + 0.049/1.1 = 0.49454545...; D = (10 − 0.4945)/0.1 = 95.05 > b + ε:
+        // refined with g = 0.5: ½v² = 50 > b (g + 0) = 2.25, so b_req = (v² − 0)/(2g) = 100 and
+        // q = min(max(120, 4.5), 95.05) = 95.05: x = 0.4945 (unchanged). Then v_pos = 0.4945,
+        // v_min = min(10 − 0.45, max(0.4945, 10 − 0.9)) = 9.1: v' = 9.1 = v − b_e dt, ∂v'/∂v = 1.
+        CHECK(krauss.safe_speed(3.0, 0.0, 0.1) == doctest::Approx(0.49454545454545454).epsilon(1e-14).scale(0.0));
+        CHECK(krauss.next_speed(10.0, 0.0, 3.0, 0.1, ctx) == doctest::Approx(9.1).epsilon(1e-15).scale(0.0));
+        const auto p = krauss.partials(10.0, 0.0, 3.0, 0.1, ctx);
+        CHECK(p.d_speed == 1.0);
+        CHECK(p.d_gap == 0.0);
+    }
 }

@@ -219,3 +219,26 @@ TEST_CASE("Newell: 22 vehicles on a 260 m ring run 3000 steps; no gap falls belo
     CHECK(sim.steps() == 3000);
     CHECK(smallest >= floor - 1e-9);
 }
+
+TEST_CASE("Newell hand values: the speeds do not enter, the gap does (leader at another speed)") {
+    // v_f = 30, τ = 1.4, s_j = 2, l = 5. Own speed 3 m/s, leader at 12 m/s, gap 9 m:
+    //   v' = min(30, max(0, (9 − 2)/1.4)) = 7/1.4 = 5,  ∂v'/∂s = 1/τ = 0.7142857142857143,
+    //   ∂v'/∂τ = −c/τ = −5/1.4 = −3.5714285714285716,  ∂v'/∂s_j = ∂v'/∂l = −1/τ, ∂v'/∂v = ∂v'/∂v_l = 0.
+    const Newell<> newell{};
+    CHECK(newell.next_speed(3.0, 12.0, 9.0, 0.1, kCtx) == doctest::Approx(5.0).epsilon(1e-15).scale(0.0));
+    CHECK(newell.next_speed(12.0, 3.0, 9.0, 0.1, kCtx) == newell.next_speed(3.0, 12.0, 9.0, 0.1, kCtx));
+    const auto p = newell.partials(3.0, 12.0, 9.0, 0.1, kCtx);
+    CHECK(p.speed == doctest::Approx(5.0).epsilon(1e-15).scale(0.0));
+    CHECK(p.d_gap == doctest::Approx(0.7142857142857143).epsilon(1e-15).scale(0.0));
+    CHECK(p.d_speed == 0.0);
+    CHECK(p.d_leader_speed == 0.0);
+    const auto d = newell.parameter_partials(3.0, 12.0, 9.0, 0.1, kCtx);
+    CHECK(d[0] == 0.0);  // congested: v_f does not bind
+    CHECK(d[1] == doctest::Approx(-3.5714285714285716).epsilon(1e-15).scale(0.0));
+    CHECK(d[2] == doctest::Approx(-0.7142857142857143).epsilon(1e-15).scale(0.0));
+    CHECK(d[3] == doctest::Approx(-0.7142857142857143).epsilon(1e-15).scale(0.0));
+    // Gap 50: (50 − 2)/1.4 = 34.29 > v_f, the free branch: v' = 30, ∂v'/∂v_f = 1, ∂v'/∂s = 0.
+    CHECK(newell.next_speed(3.0, 12.0, 50.0, 0.1, kCtx) == 30.0);
+    CHECK(newell.parameter_partials(3.0, 12.0, 50.0, 0.1, kCtx)[0] == 1.0);
+    CHECK(newell.partials(3.0, 12.0, 50.0, 0.1, kCtx).d_gap == 0.0);
+}

@@ -3,6 +3,7 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <numeric>
@@ -146,4 +147,41 @@ TEST_CASE("Rollout rejects a bad initial state without touching the recorded tra
     CHECK(rollout.states().back().x == before);
     traad::TrafficState<double> wrong(3);
     CHECK_THROWS_AS(rollout.gradient_of_final(wrong), traad::InvalidArgument);
+}
+
+TEST_CASE("Rollout VJP gradient = duals = central differences through steps where a vehicle clips") {
+    // Vehicle 2 drives at 5 m/s only 0.5 m behind its leader (also at 5 m/s): a = 1 − 1/1296 −
+    // ((2 + 5)/0.5)² = −195.0008, so v + a dt = 5 − 19.5 < 0 — it stops from motion in one step,
+    // stands clipped (a < 0) while the gap opens, and drives off again.
+    const traad::Idm<> idm{};
+    const traad::RingRoad ring{100.0};
+    auto s0 = ring.evenly_spaced(4, 5.0);
+    s0.x[2] = s0.x[1] - 5.5;
+    const std::size_t steps = 120;
+    const double dt = 0.1;
+    traad::Rollout rollout{idm, ring, traad::ExplicitEuler{dt}};
+    rollout.run(s0, steps);
+    // Count the clipped vehicle-steps, and how close any step comes to the tie (central
+    // differences need every v + a dt clearly on one side).
+    std::size_t clipped = 0, clipped_from_motion = 0;
+    double margin = 1e300;
+    traad::Leaders<double> l;
+    for (std::size_t k = 0; k < steps; ++k) {
+        const auto& s = rollout.states()[k];
+        ring.leaders(s, 0.0, l);
+        for (std::size_t i = 0; i < s.size(); ++i) {
+            const double vn = s.v[i] + idm.acceleration(s.v[i], l.v_lead[i], l.spacing[i] - idm.length()) * dt;
+            margin = std::min(margin, std::abs(vn));
+            if (vn < 0.0) {
+                ++clipped;
+                if (s.v[i] > 0.0) ++clipped_from_motion;
+                CHECK(rollout.states()[k + 1].v[i] == 0.0);
+            }
+        }
+    }
+    CHECK(clipped_from_motion >= 1);
+    CHECK(clipped > clipped_from_motion);       // it also stands clipped (v = 0, a < 0) ...
+    CHECK(rollout.states().back().v[2] > 0.0);  // ... and drives off again within the rollout
+    REQUIRE(margin > 1e-4);
+    check_gradients(ring, s0, steps, dt, false);
 }

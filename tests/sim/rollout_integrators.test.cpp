@@ -12,6 +12,7 @@
 
 #include <traad/autodiff/dual.hpp>
 #include <traad/integrators/ballistic.hpp>
+#include <traad/integrators/explicit_euler.hpp>
 #include <traad/integrators/map_step.hpp>
 #include <traad/integrators/rk4.hpp>
 #include <traad/integrators/semi_implicit_euler.hpp>
@@ -204,4 +205,70 @@ TEST_CASE("A rollout through RK4 records StepLinearisations, through single-stag
     rollout.run(ring.evenly_spaced(5, 3.0), 10);
     CHECK(rollout.jacobians().size() == 10);
     CHECK(rollout.jacobians().front().size() == 5);
+}
+
+TEST_CASE("Rollout parameter gradients where the position update depends on the parameters (dx'/dtheta != 0)") {
+    // Two vehicles 25 m apart on a 50 m ring at 5 m/s, FLOW's highway IDM, dt = 0.1: each has
+    // gap 20, v_l = v, so I = v T = 5, q = (2 + 5)/20 = 0.35 and (hand, docs/jacobians.md)
+    //   ∂a/∂T  = −(2 a q/s) v = −(2·0.35/20)·5 = −0.175,   ∂a/∂s0 = −2 a q/s = −0.035.
+    // Φ = x_0 after one step. Explicit Euler (x' = x + v dt): ∂Φ/∂θ = 0. Ballistic
+    // (x' = x + v dt + ½ a dt², regular branch): ½ dt² ∂a/∂θ = −0.000875 and −0.000175.
+    // Semi-implicit Euler (x' = x + v' dt, v' = v + a dt): dt² ∂a/∂θ = −0.00175 and −0.00035.
+    const traad::RingRoad ring{50.0};
+    const traad::TrafficState<double> s0({25.0, 0.0}, {5.0, 5.0});
+    traad::TrafficState<double> g(2);
+    g.x[0] = 1.0;
+    const auto final_position_gradient = [&](auto integrator) {
+        traad::Rollout r{traad::Idm<>{}, ring, integrator};
+        r.run(s0, 1);
+        return r.gradient_of_final(g).parameters;
+    };
+    const auto euler = final_position_gradient(traad::ExplicitEuler{0.1});
+    const auto ballistic = final_position_gradient(traad::Ballistic{0.1});
+    const auto semi = final_position_gradient(traad::SemiImplicitEuler{0.1});
+    CHECK(euler.cwiseAbs().maxCoeff() == 0.0);
+    CHECK(ballistic[1] == doctest::Approx(-0.000875).epsilon(1e-12).scale(0.0));
+    CHECK(ballistic[5] == doctest::Approx(-0.000175).epsilon(1e-12).scale(0.0));
+    CHECK(semi[1] == doctest::Approx(-0.00175).epsilon(1e-12).scale(0.0));
+    CHECK(semi[5] == doctest::Approx(-0.00035).epsilon(1e-12).scale(0.0));
+
+    // Many steps, Φ = Σ_i x_i(T) only (no speed term): at the last step the whole parameter
+    // gradient enters through ∂x'/∂θ. Against central differences in T and s0, recomputed and
+    // stored Jacobians alike, for ballistic and RK4.
+    const traad::RingRoad big{260.0};
+    auto start = big.evenly_spaced(22, 6.0);
+    start.x[3] += 2.0;
+    const std::size_t steps = 150;
+    traad::TrafficState<double> ones(22);
+    for (auto& x : ones.x) x = 1.0;
+    const auto check = [&](auto integrator) {
+        traad::RolloutOptions store;
+        store.store_jacobians = true;
+        traad::Rollout r{traad::Idm<>{}, big, integrator};
+        traad::Rollout stored{traad::Idm<>{}, big, integrator, store};
+        r.run(start, steps);
+        stored.run(start, steps);
+        const auto grad = r.gradient_of_final(ones).parameters;
+        CHECK(stored.gradient_of_final(ones).parameters == grad);
+        const auto phi = [&](traad::IdmParameters<> p) {
+            traad::Rollout q{traad::Idm<>{p}, big, integrator};
+            q.run(start, steps);
+            double f = 0.0;
+            for (double x : q.states().back().x) f += x;
+            return f;
+        };
+        const double h = 1e-6;
+        for (const auto field : {&traad::IdmParameters<>::time_headway, &traad::IdmParameters<>::min_gap}) {
+            auto plus = traad::IdmParameters<>::flow_highway(), minus = plus;
+            plus.*field += h;
+            minus.*field -= h;
+            const double fd = (phi(plus) - phi(minus)) / (2.0 * h);
+            const std::size_t k = field == &traad::IdmParameters<>::time_headway ? 1 : 5;
+            CAPTURE(k);
+            CHECK(std::abs(fd) > 1.0);  // the positions do depend on T and s0
+            CHECK(std::abs(grad[static_cast<Eigen::Index>(k)] - fd) <= 1e-5 * std::abs(fd));
+        }
+    };
+    check(traad::Ballistic{0.1});
+    check(traad::Rk4{0.1});
 }
