@@ -86,10 +86,12 @@ def main():
     with open(sys.argv[1], "w") as f:
         json.dump({"context": context, "steps_per_second": rates}, f, indent=1)
     base = rates.get("traci_subscribed")
+    print(f"Measured {context['date']}, load average {context['load_average'][0]:.1f} on "
+          f"{os.cpu_count()} CPUs.\n")
     print("| from Python | environment-steps/s | × SUMO over TraCI (subscriptions) |")
     print("|---|---|---|")
     for name, rate in rates.items():
-        ratio = f"{rate / base:,.0f}" if base else "—"
+        ratio = f"{rate / base:.3g}" if base else "—"
         print(f"| `{name}` | {rate:.3g} | {ratio} |")
     return 0
 
