@@ -42,7 +42,11 @@ endforeach()
 if(TRAAD_BUILD_TESTS)
   add_test(NAME python_tests
     COMMAND "${Python3_EXECUTABLE}" -m pytest -q -p no:cacheprovider "${PROJECT_SOURCE_DIR}/tests/python")
+  set(_traad_python_env "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
+  if(TARGET traad-sim)  # tests/python/test_scenario.py runs it
+    list(APPEND _traad_python_env "TRAAD_SIM=$<TARGET_FILE:traad-sim>")
+  endif()
   set_tests_properties(python_tests PROPERTIES
-    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python"
+    ENVIRONMENT "${_traad_python_env}"
     SKIP_RETURN_CODE 77 LABELS python TIMEOUT 600)
 endif()
