@@ -2,7 +2,9 @@
 // respect to the policy's parameters, checked twice — against forward-mode duals carried through
 // the same closed loop (TrafficEnv::transition_from with dual state, action and command) and
 // against central differences of the return — on the ring with the gate active and on the
-// figure-eight with its changing leader graph; plus transition_from against step and bad input.
+// figure-eight with its changing leader graph; DeterministicPolicy's VJPs (an MLP with its
+// observation normaliser) against central differences, and through ClosedLoop; plus
+// transition_from against step and bad input.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -17,6 +19,8 @@
 #include <traad/env/closed_loop.hpp>
 #include <traad/env/figure_eight_env.hpp>
 #include <traad/env/ring_env.hpp>
+#include <traad/env/random.hpp>
+#include <traad/rl/deterministic_policy.hpp>
 #include <traad/road/figure_eight.hpp>
 
 namespace {
@@ -178,4 +182,79 @@ TEST_CASE("ClosedLoop and transition_from refuse bad input before anything chang
     traad::TrafficState<double> small(2);
     CHECK_THROWS_WITH_AS(env.transition_from(small, 0.0, 0.0, env.noise(), env.total_steps(), tr),
                          doctest::Contains("s.size()"), traad::InvalidArgument);
+}
+
+namespace {
+
+// A 3 -> 8 -> 1 tanh mean network with log σ, random θ, and a normaliser with statistics.
+traad::SavedPolicy small_mlp_policy() {
+    traad::SavedPolicy saved{traad::GaussianPolicy{traad::Mlp{{3, 8, 1}}}, {}, true, traad::ObservationNormalizer{3}};
+    traad::EnvRandom rng{4};
+    saved.parameters = saved.policy.initial_parameters(rng, 0.1, -1.0);  // small actions: inside the bounds
+    Eigen::MatrixXd batch(3, 4);
+    batch << 0.1, 0.3, 0.2, 0.25, -0.02, 0.03, 0.0, 0.01, 0.03, 0.05, 0.04, 0.06;
+    saved.normalizer.update(batch);
+    return saved;
+}
+
+}  // namespace
+
+TEST_CASE("DeterministicPolicy: its VJPs equal central differences of the action") {
+    traad::DeterministicPolicy policy{small_mlp_policy()};
+    const std::vector<double> o{0.22, 0.004, 0.041};
+    const double g = 1.7;
+    std::vector<double> g_o(3);
+    Eigen::VectorXd g_theta = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(policy.parameter_count()));
+    policy.vjp(o, g, g_o, g_theta);
+    const double h = 1e-6;
+    for (std::size_t j = 0; j < 3; ++j) {
+        auto plus = o, minus = o;
+        plus[j] += h;
+        minus[j] -= h;
+        CHECK(g_o[j] == doctest::Approx(g * (policy.action(plus) - policy.action(minus)) / (2 * h)).epsilon(1e-6));
+    }
+    CHECK(std::abs(g_o[1]) > 0.0);
+    for (Eigen::Index k = 0; k < g_theta.size(); ++k) {
+        const double saved = policy.parameters()[k];
+        policy.parameters()[k] = saved + h;
+        const double up = policy.action(o);
+        policy.parameters()[k] = saved - h;
+        const double down = policy.action(o);
+        policy.parameters()[k] = saved;
+        CHECK(g_theta[k] == doctest::Approx(g * (up - down) / (2 * h)).epsilon(1e-6).scale(1e-3));
+    }
+    CHECK(g_theta[g_theta.size() - 1] == 0.0);  // log σ does not move the mean action
+    // Where the normaliser clips, the observation has no effect.
+    const std::vector<double> far{1e6, 0.004, 0.041};
+    policy.vjp(far, g, g_o, g_theta);
+    CHECK(g_o[0] == 0.0);
+    CHECK_THROWS_AS(policy.action(std::vector<double>{0.1, 0.2}), traad::InvalidArgument);
+}
+
+TEST_CASE("ClosedLoop with an MLP policy: reverse mode = central differences of the return") {
+    traad::RingScenario sc;
+    sc.env.gating = {true, 0.0};
+    traad::RingEnv<> start{sc};
+    start.reset(21);
+    traad::DeterministicPolicy policy{small_mlp_policy()};
+    auto env = start;
+    traad::ClosedLoop<traad::RingEnv<>> loop{env};
+    loop.run(policy, 120, 0.99);
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(policy.parameter_count()));
+    loop.gradient(policy, g);
+    const double h = 1e-6;
+    for (Eigen::Index k : {Eigen::Index{0}, Eigen::Index{13}, Eigen::Index{40}}) {
+        CAPTURE(k);
+        const double saved = policy.parameters()[k];
+        const auto J = [&](double value) {
+            policy.parameters()[k] = value;
+            auto copy = start;
+            traad::ClosedLoop<traad::RingEnv<>> l{copy};
+            return l.run(policy, 120, 0.99);
+        };
+        const double fd = (J(saved + h) - J(saved - h)) / (2 * h);
+        policy.parameters()[k] = saved;
+        CHECK(g[k] == doctest::Approx(fd).epsilon(1e-5).scale(1e-3));
+        CHECK(std::abs(fd) > 1e-4);
+    }
 }

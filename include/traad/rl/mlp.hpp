@@ -124,9 +124,11 @@ public:
     }
 
     /// Adds ∂L/∂θ to `gradient` (size P) for the batch of the last `forward` in `ws`, given
-    /// ∂L/∂a_L = `output_gradient` (n_L × B).
+    /// ∂L/∂a_L = `output_gradient` (n_L × B); with `input_gradient`, also sets it to ∂L/∂a_0
+    /// (n_0 × B), the gradient with respect to the input.
     void backward(const Eigen::Ref<const Eigen::VectorXd>& theta, const Eigen::Ref<const Eigen::MatrixXd>& output_gradient,
-                  MlpWorkspace& ws, Eigen::Ref<Eigen::VectorXd> gradient) const {
+                  MlpWorkspace& ws, Eigen::Ref<Eigen::VectorXd> gradient,
+                  Eigen::MatrixXd* input_gradient = nullptr) const {
         check_parameters(theta, "backward");
         require_forward(ws, output_gradient.cols(), "backward");
         if (output_gradient.rows() != static_cast<Eigen::Index>(output_size()))
@@ -145,6 +147,8 @@ public:
             if (l > 0) {
                 ws.gradient_next.noalias() = weight(theta.data(), l).transpose() * ws.gradient;
                 std::swap(ws.gradient, ws.gradient_next);
+            } else if (input_gradient) {
+                input_gradient->noalias() = weight(theta.data(), 0).transpose() * ws.gradient;
             }
         }
     }
