@@ -7,7 +7,7 @@
 writes a sweep file of `--runs` figure_eight_rl runs on the figure-eight (PPO and TRPO, seeds
 1, 2, …, of 10 to 24 iterations of 2048 steps, so that they differ in length, longest first),
 runs it with `mpirun -n K traad-sweep` into OUT/K/ for every K, and prints the wall time,
-speed-up and efficiency against the first K, and the ranks' busy time. It then checks that every
+speed-up and efficiency against the smallest K, and the ranks' busy time. It then checks that every
 run's policy, evaluation and learning curve are the same for every K (the curve without its
 steps_per_second column, which is wall-clock).
 """
@@ -59,7 +59,7 @@ def main():
             sys.exit(f"traad-sweep on {k} ranks failed:\n{done.stdout}\n{done.stderr}")
         busy = [line.strip() for line in done.stdout.splitlines() if "busy" in line]
         print(f"K = {k}: {walls[k]:.1f} s wall; " + "; ".join(busy), flush=True)
-    base = ranks[0]
+    base = min(ranks)
     print(f"{'K':>3} {'wall (s)':>9} {'speed-up':>9} {'efficiency':>10}")
     for k in ranks:
         s = walls[base] / walls[k] * base
@@ -68,7 +68,7 @@ def main():
         algo, seed = label.split("_s")
         stem = f"figure_eight_{algo}_d0.00_s{seed}"  # figure_eight_rl's output stem
         a = os.path.join(args.out, str(base), stem)
-        for k in ranks[1:]:
+        for k in ranks:
             b = os.path.join(args.out, str(k), stem)
             same = (open(a + ".policy.txt").read() == open(b + ".policy.txt").read() and
                     open(a + ".eval.csv").read() == open(b + ".eval.csv").read() and

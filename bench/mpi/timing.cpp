@@ -3,7 +3,7 @@
 //   mpirun -n K <build>/bench/mpi/mpi_timing [--iterations N] [--envs B] [--quick]
 //
 //  1. allreduce: MPI_Allreduce of doubles for message sizes 8 B … 8 MB (median of repeats),
-//     and a least-squares fit t = α + β·bytes;
+//     α = the 8-byte time and β = the slope from 32 KiB to 2 MiB (t ≈ α + β·bytes);
 //  2. compute per minibatch (rank 0, one thread): what PPO does with n samples of a minibatch —
 //     the policy's log-probability and its backward pass, the critic's forward and backward
 //     passes — for n = 4096 … 64, with the FLOW preset's networks on the ring (3 inputs, hidden
@@ -58,15 +58,19 @@ void allreduce_table(int rank, int ranks, bool quick) {
         ys.push_back(m);
         if (rank == 0) std::printf("  %12zu %14.3e\n", bytes, m);
     }
-    // t = α + β x by least squares.
-    const double n = static_cast<double>(xs.size());
-    double sx = 0, sy = 0, sxx = 0, sxy = 0;
-    for (std::size_t k = 0; k < xs.size(); ++k) sx += xs[k], sy += ys[k], sxx += xs[k] * xs[k], sxy += xs[k] * ys[k];
-    const double beta = (n * sxy - sx * sy) / (n * sxx - sx * sx);
-    const double alpha = (sy - beta * sx) / n;
+    // α: the smallest message's time; β: the slope between 32 KiB and 2 MiB (the gradient messages
+    // of traad's networks lie there; beyond, shared-memory transports change protocol).
+    const auto at = [&](double bytes) {
+        for (std::size_t k = 0; k < xs.size(); ++k)
+            if (xs[k] >= bytes) return k;
+        return xs.size() - 1;
+    };
+    const std::size_t lo = at(32768.0), hi = at(2097152.0);
+    const double alpha = ys.front();
+    const double beta = hi > lo ? (ys[hi] - ys[lo]) / (xs[hi] - xs[lo]) : 0.0;
     if (rank == 0)
-        std::printf("  fit: alpha = %.3e s, beta = %.3e s/byte (%.2f GB/s); the smallest message's time %.3e s\n", alpha, beta,
-                    1e-9 / beta, ys.front());
+        std::printf("  alpha = %.3e s (8 bytes), beta = %.3e s/byte (%.2f GB/s, from %.0f to %.0f bytes)\n", alpha, beta,
+                    beta > 0.0 ? 1e-9 / beta : 0.0, xs[lo], xs[hi]);
 }
 
 void compute_table() {
@@ -122,36 +126,61 @@ void end_to_end(int rank, int ranks, std::size_t envs, std::size_t iterations) {
     s.common.scale_rewards = true;
     s.minibatch_size = 4096;
     s.common.parallel = traad::mpi::data_parallel();
-    double in_sum = 0.0, in_gather = 0.0;
+    // Per iteration (K > 1): the local rollout (start to the first gather), the gather, the
+    // replicated batch preparation plus the first minibatch (last gather to the first sum), the
+    // minibatches' compute between sums, and the sums themselves.
+    double rollout = 0.0, in_gather = 0.0, prepare = 0.0, between = 0.0, in_sum = 0.0;
     std::size_t sums = 0;
+    Clock::time_point iteration_start = Clock::now(), last_gather_end, last_sum_end;
+    bool first_gather = true, first_sum = true;
     const auto sum = s.common.parallel.sum;
     const auto gather = s.common.parallel.gather;
     if (ranks > 1) {
         s.common.parallel.sum = [&](std::span<double> x) {
             const auto t = Clock::now();
+            if (x.size() > 3) {  // a minibatch's gradient (not the episode statistics)
+                if (first_sum) prepare += std::chrono::duration<double>(t - last_gather_end).count();
+                else between += std::chrono::duration<double>(t - last_sum_end).count();
+                first_sum = false;
+            }
             sum(x);
-            in_sum += since(t);
-            ++sums;
+            last_sum_end = Clock::now();
+            if (x.size() > 3) {
+                in_sum += std::chrono::duration<double>(last_sum_end - t).count();
+                ++sums;
+            }
         };
         s.common.parallel.gather = [&](std::span<unsigned char> d, std::span<const std::size_t> b) {
             const auto t = Clock::now();
+            if (first_gather) rollout += std::chrono::duration<double>(t - iteration_start).count();
+            first_gather = false;
             gather(d, b);
-            in_gather += since(t);
+            last_gather_end = Clock::now();
+            in_gather += std::chrono::duration<double>(last_gather_end - t).count();
         };
     }
     traad::Ppo learner(traad::RingEnv<>{}, s);
     MPI_Barrier(MPI_COMM_WORLD);
     const auto t = Clock::now();
-    traad::train(learner);
+    iteration_start = t;
+    traad::train(learner, [&](const traad::IterationStats&) {
+        iteration_start = Clock::now();
+        first_gather = first_sum = true;
+    });
     const double total = since(t);
-    if (rank == 0)
+    const double it = static_cast<double>(iterations);
+    if (rank == 0) {
         std::printf("PPO on FLOW's ring, B = %zu environments (%zu per rank), T = 3000, minibatch 4096, 10 epochs, %zu "
-                    "iterations on %d rank%s:\n  %.3f s per iteration, of which %.4f s in %zu gradient allreduces (%.2e s "
-                    "each) and %.4f s in the rollout gather\n",
-                    envs, envs / static_cast<std::size_t>(ranks), iterations, ranks, ranks == 1 ? "" : "s",
-                    total / static_cast<double>(iterations), in_sum / static_cast<double>(iterations),
-                    sums / iterations, sums ? in_sum / static_cast<double>(sums) : 0.0,
-                    in_gather / static_cast<double>(iterations));
+                    "iterations on %d rank%s:\n  %.3f s per iteration\n",
+                    envs, envs / static_cast<std::size_t>(ranks), iterations, ranks, ranks == 1 ? "" : "s", total / it);
+        if (ranks > 1)
+            std::printf("  per iteration: local rollout %.3f s, rollout gather %.4f s, batch preparation + first minibatch "
+                        "%.3f s, %zu gradient allreduces %.4f s (%.2e s each, waiting included), compute between them "
+                        "%.3f s (%.2e s per minibatch)\n",
+                        rollout / it, in_gather / it, prepare / it, sums / iterations, in_sum / it,
+                        sums ? in_sum / static_cast<double>(sums) : 0.0, between / it,
+                        sums > iterations ? between / static_cast<double>(sums - iterations) : 0.0);
+    }
 }
 
 }  // namespace
