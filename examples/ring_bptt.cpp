@@ -16,12 +16,13 @@
 //       their ratio (how much one episode's gradient says about another's), into
 //       DIR/bptt_horizon.csv (examples/plot_ring_bptt.py draws docs/img/ring_bptt_horizon.png).
 //
-//   ring_bptt [--episodes E] [--window T] [--lr A] [--clip C] [--out DIR]
+//   ring_bptt [--episodes E] [--window T] [--lr A] [--clip C] [--hidden W] [--out DIR]
 //       Truncated BPTT from θ₀: episodes seeded 1, 2, …, E; each is cut into windows of T steps; after
 //       each window θ takes one Adam step along ∂J_window/∂θ (its norm clipped at C) and the
 //       episode goes on from where it stands. Writes DIR/ring_bptt.curve.csv (episode, return)
 //       and DIR/ring_bptt.policy.txt, a policy file (a network without hidden layers, no
-//       normalisation) that traad-evaluate reads:
+//       normalisation; with --hidden W, a tanh network 3 -> W -> W -> 1 trained the same way,
+//       its first layers initialised small so it starts near θ₀) that traad-evaluate reads:
 //           traad-evaluate --env ring --gate 0 --policy DIR/ring_bptt.policy.txt
 //
 // `--smoke` runs a few short episodes and horizons.
@@ -41,7 +42,9 @@
 #include <traad/env/closed_loop.hpp>
 #include <traad/env/ring_env.hpp>
 #include <traad/objectives/rewards.hpp>
+#include <traad/env/random.hpp>
 #include <traad/rl/adam.hpp>
+#include <traad/rl/deterministic_policy.hpp>
 #include <traad/rl/policy_file.hpp>
 
 namespace {
@@ -66,6 +69,7 @@ struct Options {
     bool smoke = false;
     std::size_t episodes = 60;
     std::size_t window = 500;
+    std::size_t hidden = 0;  // 0: the linear policy
     double lr = 0.01;
     double clip = 1.0;
     std::string out = "out/bptt";
@@ -88,9 +92,10 @@ Options parse(int argc, char** argv) {
         else if (arg == "--window") o.window = std::stoul(value());
         else if (arg == "--lr") o.lr = std::stod(value());
         else if (arg == "--clip") o.clip = std::stod(value());
+        else if (arg == "--hidden") o.hidden = std::stoul(value());
         else if (arg == "--out") o.out = value();
         else {
-            std::fprintf(stderr, "usage: ring_bptt [--study] [--episodes E] [--window T] [--lr A] [--clip C] [--out DIR] [--smoke]\n");
+            std::fprintf(stderr, "usage: ring_bptt [--study] [--episodes E] [--window T] [--lr A] [--clip C] [--hidden W] [--out DIR] [--smoke]\n");
             std::exit(2);
         }
     }
@@ -129,11 +134,29 @@ void study(const Options& o) {
     std::printf("wrote %s/bptt_horizon.csv\n", o.out.c_str());
 }
 
+// The policy to train: a = wᵀo + b as a network without hidden layers (θ₀), or 3 -> W -> W -> 1
+// with small random weights and the output bias at θ₀'s 0.2 m/s²; log σ = −1, no normalisation.
+traad::DeterministicPolicy initial_policy(std::size_t hidden) {
+    std::vector<std::size_t> sizes{3, 1};
+    if (hidden > 0) sizes = {3, hidden, hidden, 1};
+    traad::SavedPolicy saved{traad::GaussianPolicy{traad::Mlp{sizes}}, {}, false, traad::ObservationNormalizer{3}};
+    if (hidden == 0) {
+        saved.parameters = Eigen::VectorXd(5);
+        saved.parameters << initial_theta(), -1.0;
+    } else {
+        traad::EnvRandom rng{1};
+        saved.parameters = saved.policy.initial_parameters(rng, 0.01, -1.0);
+        saved.parameters[static_cast<Eigen::Index>(saved.policy.mean_network().parameter_count()) - 1] = 0.2;
+    }
+    return traad::DeterministicPolicy{std::move(saved)};
+}
+
 void train(const Options& o) {
     Env env = make_env(o.smoke);
     traad::ClosedLoop<Env> loop{env};
-    Eigen::VectorXd theta = initial_theta();
-    traad::Adam adam{4, traad::AdamSettings{o.lr}};
+    traad::DeterministicPolicy policy = initial_policy(o.hidden);
+    const auto P = static_cast<Eigen::Index>(policy.parameter_count());
+    traad::Adam adam{policy.parameter_count(), traad::AdamSettings{o.lr}};
     const std::size_t episodes = o.smoke ? 2 : o.episodes;
     std::ofstream csv(o.out + "/ring_bptt.curve.csv");
     csv << "episode,return,gradient_steps\n";
@@ -141,24 +164,20 @@ void train(const Options& o) {
         env.reset(e);
         double episode_return = 0.0;
         std::size_t updates = 0;
+        Eigen::VectorXd g(P);
         while (env.running()) {
-            const traad::LinearPolicy policy{theta};
             episode_return += loop.run(policy, o.window, 1.0);
-            Eigen::VectorXd g = Eigen::VectorXd::Zero(4);
+            g.setZero();
             loop.gradient(policy, g);
             if (const double norm = g.norm(); norm > o.clip) g *= o.clip / norm;
-            adam.step(theta, -g);  // ascent on J
+            adam.step(policy.parameters(), -g);  // ascent on J (log σ's gradient is 0: it stays)
             ++updates;
         }
         csv << e << ',' << episode_return << ',' << updates << '\n';
-        std::printf("episode %3zu  return %9.2f  theta = [%.4f %.4f %.4f %.4f]\n", e, episode_return, theta[0],
-                    theta[1], theta[2], theta[3]);
+        std::printf("episode %3zu  return %9.2f  |theta| = %.4f\n", e, episode_return, policy.parameters().norm());
     }
-    // a = wᵀo + b as traad's policy file: one layer 3 -> 1 (W column-major, then b), log σ = −1.
-    traad::SavedPolicy saved{traad::GaussianPolicy{traad::Mlp{{3, 1}}}, Eigen::VectorXd(5), false,
-                             traad::ObservationNormalizer{3}};
-    saved.parameters << theta[0], theta[1], theta[2], theta[3], -1.0;
-    traad::save_policy(std::filesystem::path(o.out) / "ring_bptt.policy.txt", saved);
+    // The policy file: for the linear policy one layer 3 -> 1 (W column-major, then b), log σ = −1.
+    traad::save_policy(std::filesystem::path(o.out) / "ring_bptt.policy.txt", policy.saved());
     std::printf("wrote %s/ring_bptt.curve.csv and %s/ring_bptt.policy.txt\n", o.out.c_str(), o.out.c_str());
 }
 
