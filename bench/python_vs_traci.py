@@ -9,6 +9,8 @@ Measured in the same process, one after the other, on FLOW's ring (22 vehicles):
   traad_env          traad.RingEnv.step: one environment, the Gymnasium 5-tuple with its gradients
   traad_vector_B_P   traad.RingVectorEnv(B, threads=P).step: B environment-steps per call
 A vector step counts each of its B environments (as Gymnasium's vector environments are counted).
+Wall-clock rates and, for traad, rates per CPU second of this process (steadier on a shared machine;
+the per-core figure the Python target is stated in).
 Prints a markdown table (docs/python.md quotes it) and writes JSON. The TraCI rows are skipped when
 SUMO or traci is not installed.
 """
@@ -33,13 +35,13 @@ def time_env(steps):
     env.reset(seed=1)
     actions = [np.array([a]) for a in np.linspace(-0.5, 0.5, 8)]
     done = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     while done < steps:
         _, _, terminated, truncated, _ = env.step(actions[done % 8])
         done += 1
         if terminated or truncated:
             env.reset()
-    return done / (time.perf_counter() - t0)
+    return done / (time.perf_counter() - t0), done / (time.process_time() - c0)
 
 
 def time_vector(steps, count, threads):
@@ -47,10 +49,10 @@ def time_vector(steps, count, threads):
     envs.reset()
     actions = [np.full(count, a) for a in np.linspace(-0.5, 0.5, 8)]
     calls = max(1, steps // count)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(calls):
         envs.step(actions[k % 8])
-    return calls * count / (time.perf_counter() - t0)
+    return calls * count / (time.perf_counter() - t0), calls * count / (time.process_time() - c0)
 
 
 def time_traci(steps):
@@ -67,7 +69,7 @@ def time_traci(steps):
         work = pathlib.Path(tmp)
         traci_ring.write_case(work, steps)
         for name, subscribed in (("traci_getters", False), ("traci_subscribed", True)):
-            out[name] = steps / traci_ring.run(traci, work / "ring.sumocfg", steps, subscribed)
+            out[name] = (steps / traci_ring.run(traci, work / "ring.sumocfg", steps, subscribed), None)
     return out
 
 
@@ -85,14 +87,15 @@ def main():
                "command": "PYTHONPATH=<build>/python /usr/bin/python3 bench/python_vs_traci.py " + " ".join(sys.argv[1:])}
     with open(sys.argv[1], "w") as f:
         json.dump({"context": context, "steps_per_second": rates}, f, indent=1)
-    base = rates.get("traci_subscribed")
+    base = rates["traci_subscribed"][0] if "traci_subscribed" in rates else None
     print(f"Measured {context['date']}, load average {context['load_average'][0]:.1f} on "
           f"{os.cpu_count()} CPUs.\n")
-    print("| from Python | environment-steps/s | × SUMO over TraCI (subscriptions) |")
-    print("|---|---|---|")
-    for name, rate in rates.items():
+    print("| from Python | environment-steps/s (wall) | per CPU second of the Python process | × SUMO over TraCI (subscriptions, wall) |")
+    print("|---|---|---|---|")
+    for name, (rate, cpu_rate) in rates.items():
         ratio = f"{rate / base:.3g}" if base else "—"
-        print(f"| `{name}` | {rate:.3g} | {ratio} |")
+        cpu = f"{cpu_rate:.3g}" if cpu_rate else "— (SUMO runs in its own process)"
+        print(f"| `{name}` | {rate:.3g} | {cpu} | {ratio} |")
     return 0
 
 

@@ -67,6 +67,13 @@ py::array view(const double* data, py::ssize_t rows, py::ssize_t cols, const py:
     return a;
 }
 
+// A read-only uint8 view of a vector of 0/1 flags owned by `owner`.
+py::array flags_view(const std::vector<unsigned char>& flags, const py::object& owner) {
+    py::array a = py::array_t<std::uint8_t>({static_cast<py::ssize_t>(flags.size())}, {py::ssize_t{1}}, flags.data(), owner);
+    a.attr("setflags")(py::arg("write") = false);
+    return a;
+}
+
 // Everything one step returned, as a dict of Python values and numpy copies.
 py::dict result_dict(const traad::StepResult& r) {
     py::dict d;
@@ -202,17 +209,11 @@ void bind_env(py::module_& m, const char* name, const char* doc, Make make = {})
                                    const auto& m = self.cast<const Vector&>().state_gradient_norms();
                                    return view(m.data(), m.size(), -1, self);
                                })
+        // 0/1 bytes: numpy reads them as bool without a copy (`.view(numpy.bool_)`).
         .def_property_readonly("terminated",
-                               [](const Vector& v) {
-                                   py::array_t<bool> out(static_cast<py::ssize_t>(v.size()));
-                                   for (std::size_t b = 0; b < v.size(); ++b) out.mutable_at(b) = v.terminated()[b] != 0;
-                                   return out;
-                               })
-        .def_property_readonly("truncated", [](const Vector& v) {
-            py::array_t<bool> out(static_cast<py::ssize_t>(v.size()));
-            for (std::size_t b = 0; b < v.size(); ++b) out.mutable_at(b) = v.truncated()[b] != 0;
-            return out;
-        });
+                               [](py::object self) { return flags_view(self.cast<const Vector&>().terminated(), self); })
+        .def_property_readonly("truncated",
+                               [](py::object self) { return flags_view(self.cast<const Vector&>().truncated(), self); });
 }
 
 }  // namespace

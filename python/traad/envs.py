@@ -171,12 +171,21 @@ class _TraadVectorEnv(_VectorBase):
     def __init__(self, num_envs, seed=0, threads=1, **options):
         self._options = options
         self._threads = int(threads)
-        self._core = self._core_type(int(num_envs), int(seed), self._threads, **options)
         self.num_envs = int(num_envs)
+        self._build(int(seed))
         self.single_action_space = Box(self._core.action_low, self._core.action_high, (1,), np.float64)
         self.single_observation_space = Box(-np.inf, np.inf, (self._core.observation_size,), np.float64)
         self.action_space = Box(self._core.action_low, self._core.action_high, (self.num_envs,), np.float64)
         self.observation_space = Box(-np.inf, np.inf, (self.num_envs, self._core.observation_size), np.float64)
+
+    def _build(self, seed):
+        self._core = core = self._core_type(self.num_envs, seed, self._threads, **self._options)
+        # The C++ buffers never move: their views are made once and returned by every step.
+        self._obs, self._rewards = core.observations, core.rewards
+        self._terminated, self._truncated = core.terminated.view(np.bool_), core.truncated.view(np.bool_)
+        self._info = {"d_reward_d_action": core.d_reward_d_action, "d_observation_d_action": core.d_observation_d_action,
+                      "state_gradient_norm": core.state_gradient_norms}
+        self._final = core.final_observations
 
     @property
     def core(self):
@@ -189,29 +198,25 @@ class _TraadVectorEnv(_VectorBase):
         if options:
             raise ValueError(f"reset: options {sorted(options)} are not supported (pass them to the constructor)")
         if seed is not None:
-            self._core = self._core_type(self.num_envs, int(seed), self._threads, **self._options)
+            self._build(int(seed))
         self._core.reset()
-        return self._core.observations, {}
+        return self._obs, {}
 
     def step(self, actions):
-        actions = np.asarray(actions, dtype=np.float64).reshape(-1)
-        if actions.shape != (self.num_envs,):
-            raise ValueError(f"actions: expected shape ({self.num_envs},) or ({self.num_envs}, 1), "
-                             f"got {np.shape(actions)}")
         core = self._core
-        core.step(actions)
-        terminated, truncated = core.terminated, core.truncated
+        core.step(np.reshape(actions, -1))  # the C++ side checks the size and the values
+        terminated, truncated = self._terminated, self._truncated
+        if not (terminated.any() or truncated.any()):
+            return self._obs, self._rewards, terminated, truncated, dict(self._info)
         ended = terminated | truncated
-        info = {"d_reward_d_action": core.d_reward_d_action, "d_observation_d_action": core.d_observation_d_action,
-                "state_gradient_norm": core.state_gradient_norms}
-        if ended.any():
-            info["final_observation"] = core.final_observations
-            info["_final_observation"] = ended
-            returns = np.array([core.finished_return(b) if ended[b] else 0.0 for b in range(self.num_envs)])
-            lengths = np.array([core.finished_length(b) if ended[b] else 0 for b in range(self.num_envs)])
-            info["episode"] = {"r": returns, "l": lengths}
-            info["_episode"] = ended
-        return core.observations, core.rewards, terminated, truncated, info
+        info = dict(self._info)
+        info["final_observation"] = self._final
+        info["_final_observation"] = ended
+        returns = np.array([core.finished_return(b) if ended[b] else 0.0 for b in range(self.num_envs)])
+        lengths = np.array([core.finished_length(b) if ended[b] else 0 for b in range(self.num_envs)])
+        info["episode"] = {"r": returns, "l": lengths}
+        info["_episode"] = ended
+        return self._obs, self._rewards, terminated, truncated, info
 
     def close(self, **kwargs):
         pass
