@@ -10,18 +10,19 @@ set(_exe "$<TARGET_FILE:traad-sim>")
 set(_good "${CMAKE_CURRENT_SOURCE_DIR}/good")
 set(_bad "${CMAKE_CURRENT_SOURCE_DIR}/bad")
 
+# Without python3 the trace checks are registered as skipped (traad_add_python_skip).
 find_package(Python3 COMPONENTS Interpreter QUIET)
-if(Python3_Interpreter_FOUND)
-  foreach(_case ring_euler ring_semi_implicit_euler ring_ballistic ring_rk4 ring_bom ring_euler_set ring_sumo
-                ring_sumo_libm ring_sumo_names ring_krauss_names lane figure_eight_summary)
-    add_test(NAME traad_sim_${_case}
-      COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/check_good.py" "${_exe}" "${_good}" ${_case}
-        "${CMAKE_CURRENT_BINARY_DIR}/out")
-    set_tests_properties(traad_sim_${_case} PROPERTIES LABELS traad_sim TIMEOUT 300)
-  endforeach()
-else()
-  message(STATUS "traad: python3 not found; the traad-sim trace checks are not registered")
-endif()
+foreach(_case ring_euler ring_semi_implicit_euler ring_ballistic ring_rk4 ring_bom ring_euler_set ring_sumo
+              ring_sumo_libm ring_sumo_names ring_krauss_names lane figure_eight_summary)
+  if(NOT Python3_Interpreter_FOUND)
+    traad_add_python_skip(traad_sim_${_case} "check_good.py" LABELS traad_sim)
+    continue()
+  endif()
+  add_test(NAME traad_sim_${_case}
+    COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/check_good.py" "${_exe}" "${_good}" ${_case}
+      "${CMAKE_CURRENT_BINARY_DIR}/out")
+  set_tests_properties(traad_sim_${_case} PROPERTIES LABELS traad_sim TIMEOUT 300)
+endforeach()
 
 # name | arguments (separated by ^) | expected status | stderr regex
 set(_cases
