@@ -38,3 +38,22 @@ def test_errors_carry_traad_sims_message(tmp_path):
         traad.run_scenario(bad)
     with pytest.raises(traad.ScenarioError, match="steps"):
         traad.run_scenario(GOOD / "ring_euler.txt", steps=-3)
+
+
+@needs_traad_sim
+def test_simulation_from_python_equals_traad_sim_bit_for_bit(tmp_path):
+    """The same ring through traad.Simulation (the extension) and the traad-sim program."""
+    n, length = 10, 200.0
+    x = (n - 1 - np.arange(n)) * length / n + 0.3 * np.sin(np.arange(n))
+    v = 4.0 + 0.5 * np.cos(np.arange(n))
+    (tmp_path / "state.csv").write_text("id,x,v\n" + "".join(f"v{i},{x[i]!r},{v[i]!r}\n" for i in range(n)))
+    (tmp_path / "ring.txt").write_text("road = ring\nlength = 200\nmodel = idm\npreset = flow\nintegrator = euler\n"
+                                       "dt = 0.1\nsteps = 50\ninitial = state.csv\n")
+    trace = traad.run_scenario(tmp_path / "ring.txt")
+    sim = traad.Simulation("ring", length=length, model="idm", integrator="euler", dt=0.1)
+    xs, vs, *_ = sim.rollout(x, v, 50, np.zeros(n), np.zeros(n))
+    order = np.argsort([int(name[1:]) for name in trace["id"][:n]])
+    for k in range(51):
+        rows = slice(k * n, (k + 1) * n)
+        np.testing.assert_array_equal(trace["x"][rows][order], xs[k])
+        np.testing.assert_array_equal(trace["v"][rows][order], vs[k])
