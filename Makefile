@@ -7,6 +7,8 @@
 #   make test-sanitize   deps, Debug -O1 build with ASan + UBSan, ctest
 #   make test-sumo       deps + SUMO 1.15, Release build, the SUMO agreement tests (ctest -L sumo)
 #   make validation      as test-sumo, then regenerate docs/validation.md and its figure
+#   make test-mpi        deps (OpenMPI included), Release build, the MPI tests (ctest -L mpi: traad-sweep
+#                        and data-parallel PPO/TRPO under mpirun -n 2; docs/mpi.md)
 #   make reproduce-rl    deps, Release build, the phase-1 sweeps of docs/reproduction.md (PPO/TRPO vs
 #                        DiffPPO/DiffTRPO: figure-eight and ring, 10 seeds -> out/rl/; the ring with
 #                        FLOW's preset, 10 seeds -> out/rl_ring/), JOBS at a time, figures and tables
@@ -44,10 +46,10 @@ RL_DIR         ?= out/rl
 RING_DIR       ?= out/rl_ring
 
 .DEFAULT_GOAL := help
-.PHONY: help deps configure build demo test reproduce-rl reproduce-distill evaluate configure-sanitize test-sanitize test-sumo validation configure-bench bench clean
+.PHONY: help deps configure build demo test reproduce-rl reproduce-distill evaluate configure-sanitize test-sanitize test-sumo test-mpi validation configure-bench bench clean
 
 help:
-	@sed -n '3,20p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,22p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -100,6 +102,9 @@ evaluate: configure
 test-sumo: build
 	./scripts/install-deps.sh --sumo
 	$(CTEST) --test-dir $(BUILD) --output-on-failure -L sumo $(CTEST_ARGS)
+
+test-mpi: build
+	$(CTEST) --test-dir $(BUILD) --output-on-failure -L mpi $(CTEST_ARGS)
 
 validation: test-sumo
 	/usr/bin/python3 tests/sumo/validation_report.py --traad-sim $(abspath $(BUILD))/tools/traad-sim

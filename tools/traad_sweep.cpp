@@ -503,17 +503,16 @@ int run_sweep(const Options& o, int rank, int ranks) {
         }
         std::fflush(stdout);
     }
-    if (o.dry_run) {
-        if (rank == 0) todo.clear();
+    if (o.dry_run) {  // the list is printed; nothing runs
         MPI_Barrier(MPI_COMM_WORLD);
-        if (rank != 0) return 0;
+        return 0;
     }
     const auto t0 = std::chrono::steady_clock::now();
     if (rank == 0) schedule(runs, todo, ranks, o.logs, results);
-    else if (!o.dry_run) worker(runs, o.logs);
+    else worker(runs, o.logs);
     const double wall = seconds_since(t0);
     MPI_Barrier(MPI_COMM_WORLD);
-    if (rank != 0 || o.dry_run) return 0;
+    if (rank != 0) return 0;
 
     // The summary, the busy time per rank, and the gathered CSV.
     std::string csv = "id,status,exit_code,rank,seconds\n";

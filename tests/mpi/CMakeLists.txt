@@ -35,3 +35,13 @@ set_tests_properties(mpi_data_parallel PROPERTIES LABELS mpi TIMEOUT 120)
 add_executable(mpi_timing EXCLUDE_FROM_ALL "${PROJECT_SOURCE_DIR}/bench/mpi/timing.cpp")
 target_link_libraries(mpi_timing PRIVATE traad::mpi traad_project_warnings)
 set_target_properties(mpi_timing PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bench/mpi")
+
+# Sanitized builds: OpenMPI's own allocations that it never frees are not traad's leaks.
+if(TRAAD_SANITIZE)
+  foreach(_t IN ITEMS mpi_sweep mpi_data_parallel)
+    if(TEST ${_t})
+      set_tests_properties(${_t} PROPERTIES ENVIRONMENT
+        "ASAN_OPTIONS=abort_on_error=0:detect_leaks=0;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+    endif()
+  endforeach()
+endif()

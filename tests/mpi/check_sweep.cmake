@@ -81,6 +81,13 @@ if(NOT gathered STREQUAL "id,x\nslow,0\nquick,1\nbad,2\n")
   message(FATAL_ERROR "the gathered sweep is not id,x in file order:\n${gathered}")
 endif()
 
+# --dry-run lists what would run and runs nothing.
+file(WRITE "${WORK_DIR}/dry.txt" "one - sh -c \"echo ran > dry.out\"\n")
+mpi_run(2 0 out dry.txt --dry-run)
+if(NOT out MATCHES "one: sh -c echo ran > dry.out" OR EXISTS "${WORK_DIR}/dry.out")
+  message(FATAL_ERROR "--dry-run did not just list the run:\n${out}")
+endif()
+
 # 4. Bad input.
 file(WRITE "${WORK_DIR}/dup.txt" "a - true\n\na - true\n")
 mpi_run(2 2 out dup.txt)
