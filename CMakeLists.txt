@@ -14,7 +14,7 @@
 #   TRAAD_WITH_CVODES      [ON if SUNDIALS is found]  define traad::cvodes
 #   TRAAD_WITH_MPI         [ON if MPI is found]       define traad::mpi, traad-sweep, the mpi tests
 #   TRAAD_SANITIZE         [OFF]        ASan + UBSan on tests and examples
-#   TRAAD_NATIVE           [OFF]        -march=native on benchmarks only
+#   TRAAD_NATIVE           [OFF]        -march=native on benchmarks and the Python module
 #   TRAAD_WERROR           [top level]  -Werror on project-built targets
 #   TRAAD_TEST_DISCOVERY   [OFF]        one CTest entry per doctest case instead of per executable
 #   TRAAD_INSTALL          [top level]  install rules and package config

@@ -29,6 +29,9 @@ target_link_libraries(traad_python PRIVATE traad::traad)
 if(TARGET traad_project_warnings)
   target_link_libraries(traad_python PRIVATE traad_project_warnings)
 endif()
+if(TRAAD_NATIVE)  # the module for this machine only (docs/python.md, "Speed from Python")
+  target_compile_options(traad_python PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:-march=native>)
+endif()
 set_target_properties(traad_python PROPERTIES
   OUTPUT_NAME _traad
   LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/python/traad")
