@@ -109,18 +109,32 @@ TEST_CASE("data-parallel PPO: the rollout is the one-process rollout, the run ag
     }
 }
 
-TEST_CASE("data-parallel TRPO: only the rollout is spread, the run is the one-process run bit for bit") {
+TEST_CASE("data-parallel TRPO: the gradient, Fisher products, KL, surrogate and critic steps summed over the ranks") {
     const auto env = make_target_speed_env();
     traad::TrpoSettings s;
     s.common = common_settings();
+    s.critic_minibatch_size = 48;  // minibatches that do not split evenly
     traad::Trpo alone(env, s);
     s.common.parallel = traad::mpi::data_parallel();
     traad::Trpo spread(env, s);
-    traad::train(alone);
-    traad::train(spread);
-    CHECK(alone.policy_parameters() == spread.policy_parameters());
-    CHECK(alone.critic_parameters() == spread.critic_parameters());
-    CHECK(alone.normalizer().statistics().mean() == spread.normalizer().statistics().mean());
+    std::size_t iterations = 0;
+    while (alone.core().env_steps() + alone.core().real_samples() <= s.common.total_steps) {
+        alone.iterate();
+        spread.iterate();
+        CHECK(alone.last_backtracks() == spread.last_backtracks());
+        ++iterations;
+    }
+    CHECK(iterations == 3);
+    const double policy = relative_difference(alone.policy_parameters(), spread.policy_parameters());
+    const double critic = relative_difference(alone.critic_parameters(), spread.critic_parameters());
+    MESSAGE("TRPO, rank count 1 vs " << s.common.parallel.ranks << ": relative parameter difference after 3 iterations: policy "
+                                     << policy << ", critic " << critic);
+    // Conjugate gradient on F + 0.1 I and the step's normalisation amplify the rounding of the
+    // summed Fisher products: measured 2e-11 (docs/mpi.md).
+    CHECK(policy <= 1e-9);
+    CHECK(critic <= 1e-12);
+    CHECK(same_on_every_rank(spread.policy_parameters()));
+    CHECK(same_on_every_rank(spread.critic_parameters()));
 }
 
 TEST_CASE("data-parallel settings: bad input and checkpoints") {

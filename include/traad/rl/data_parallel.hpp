@@ -19,8 +19,11 @@
 ///   which every rank then takes identically. The minibatches are the same for any K; only the
 ///   grouping of the gradient's sum changes, so a K-rank run agrees with the 1-rank run to
 ///   rounding, amplified over the run's updates (docs/mpi.md measures it).
-/// - **TRPO's update** (rl/trpo.hpp) runs on every rank on the whole batch: nothing is summed, so
-///   a K-rank TRPO run is bit-identical to the 1-rank run; only its rollout is spread.
+/// - **TRPO's update** (rl/trpo.hpp): the surrogate, its gradient, every Fisher-vector product of
+///   the conjugate gradient and the KL of every line-search trial are sums over this rank's span of
+///   the batch (or of the real states), added over the ranks; so is each critic minibatch's gradient.
+///   The conjugate gradient and the step then run identically on every rank; the result agrees with
+///   one process to rounding amplified by the conjugate gradient (docs/mpi.md).
 ///
 /// Every rank must hold B >= K environments; checkpoints are written by one process only
 /// (`OnPolicyCore::save` throws std::logic_error for K > 1).

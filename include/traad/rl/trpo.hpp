@@ -181,11 +181,36 @@ private:
         return s;
     }
 
-    // L(θ) = mean ρ Â over the batch.
+    bool distributed() const noexcept { return settings_.common.parallel.distributed(); }
+    // Data-parallel (rl/data_parallel.hpp): the first and the count of this rank's share of `count` samples.
+    std::pair<Eigen::Index, Eigen::Index> span(Eigen::Index count) const {
+        const auto [lo, hi] = settings_.common.parallel.share(static_cast<std::size_t>(count));
+        return {static_cast<Eigen::Index>(lo), static_cast<Eigen::Index>(hi - lo)};
+    }
+    // Σ over the ranks of this rank's `values` (scaled by `weight` first), in place.
+    void sum_over_ranks(Eigen::Ref<Eigen::VectorXd> values, double weight = 1.0) const {
+        values *= weight;
+        settings_.common.parallel.sum({values.data(), static_cast<std::size_t>(values.size())});
+    }
+    double sum_over_ranks(double value, double weight = 1.0) const {
+        double x = value * weight;
+        settings_.common.parallel.sum({&x, 1});
+        return x;
+    }
+
+    // L(θ) = mean ρ Â over the batch (data-parallel: over this rank's span, summed over the ranks).
     double surrogate(const Eigen::Ref<const Eigen::VectorXd>& theta) {
         const RolloutBuffer& b = core_.buffer();
-        core_.policy().log_prob(theta, b.batch_observations, b.batch_actions, ws_, log_prob_);
-        return ((log_prob_ - b.batch_log_probs).array().exp() * advantages_.array()).mean();
+        if (!distributed()) {
+            core_.policy().log_prob(theta, b.batch_observations, b.batch_actions, ws_, log_prob_);
+            return ((log_prob_ - b.batch_log_probs).array().exp() * advantages_.array()).mean();
+        }
+        const auto m = b.batch_actions.cols();
+        const auto [first, n] = span(m);
+        log_prob_.resize(n);
+        core_.policy().log_prob(theta, b.batch_observations.middleCols(first, n), b.batch_actions.middleCols(first, n), ws_, log_prob_);
+        const double local = ((log_prob_ - b.batch_log_probs.segment(first, n)).array().exp() * advantages_.segment(first, n).array()).sum();
+        return sum_over_ranks(local) / static_cast<double>(m);
     }
 
     void update_policy(IterationStats& stats) {
@@ -205,11 +230,33 @@ private:
         const double l_old = surrogate(theta_old_);
         // g = ∇L at θ_old (ρ = 1): mean Â ∇log π.
         gradient_.setZero(theta.size());
-        policy.backward_log_prob(theta_old_, b.batch_actions, advantages_ / static_cast<double>(m), ws_, gradient_);
+        const auto [first, n] = span(distributed() ? m : 0);
+        if (!distributed()) {
+            policy.backward_log_prob(theta_old_, b.batch_actions, advantages_ / static_cast<double>(m), ws_, gradient_);
+        } else {  // this rank's span (surrogate(θ_old) left its pass in ws_), summed over the ranks
+            policy.backward_log_prob(theta_old_, b.batch_actions.middleCols(first, n),
+                                     advantages_.segment(first, n) / static_cast<double>(m), ws_, gradient_);
+            sum_over_ranks(gradient_);
+        }
 
-        const auto states = b.batch_observations.leftCols(t_real);
+        // Data-parallel: F and the KL are means over the real states: each rank's mean over its
+        // share, weighted by its share's size, summed over the ranks.
+        const auto [state_first, state_count] = span(distributed() ? t_real : 0);
+        const auto states = distributed() ? b.batch_observations.middleCols(state_first, state_count)
+                                          : b.batch_observations.leftCols(t_real);
+        const double weight = static_cast<double>(states.cols()) / static_cast<double>(t_real);
         const auto fisher = [&](const Eigen::VectorXd& v, Eigen::VectorXd& out) {
-            damped_fisher_vector_product(policy, theta_old_, states, settings_.cg_damping, v, fisher_ws_, out);
+            if (!distributed()) {
+                damped_fisher_vector_product(policy, theta_old_, states, settings_.cg_damping, v, fisher_ws_, out);
+                return;
+            }
+            policy.fisher_vector_product(theta_old_, states, v, fisher_ws_, out);
+            sum_over_ranks(out, weight);
+            out += settings_.cg_damping * v;
+        };
+        const auto kl = [&](const Eigen::VectorXd& t) {
+            const double local = policy.mean_kl(mean_old_, log_std_old_, t, states, fisher_ws_);
+            return distributed() ? sum_over_ranks(local, weight) : local;
         };
         direction_.resize(theta.size());
         conjugate_gradient(fisher, gradient_, settings_.cg_iterations, direction_);
@@ -226,7 +273,7 @@ private:
             const double scale = std::sqrt(2.0 * settings_.max_kl / curvature);
             const TrpoLineSearch found = trpo_line_search(
                 theta_old_, direction_, scale, l_old, settings_.max_kl, settings_.line_search_steps, settings_.backtrack,
-                [&](const Eigen::VectorXd& t) { return policy.mean_kl(mean_old_, log_std_old_, t, states, fisher_ws_); },
+                kl,
                 [&](const Eigen::VectorXd& t) { return surrogate(t); }, theta);
             backtracks_ = found.backtracks;
             stats.approx_kl = found.kl;
@@ -255,7 +302,22 @@ private:
                     mb_returns_(static_cast<Eigen::Index>(j)) = b.batch_returns(s);
                 }
                 critic_gradient_.setZero();
-                stats.value_loss = core_.value_loss(theta, mb_observations_, mb_returns_, critic_ws_, critic_gradient_);
+                if (!distributed()) {
+                    stats.value_loss = core_.value_loss(theta, mb_observations_, mb_returns_, critic_ws_, critic_gradient_);
+                } else {  // this rank's share of the minibatch, weighted by its size, summed over the ranks
+                    const auto [f, c] = span(static_cast<Eigen::Index>(count));
+                    const double weight = static_cast<double>(c) / static_cast<double>(count);
+                    double loss = 0.0;
+                    if (c > 0)
+                        loss = core_.value_loss(theta, mb_observations_.middleCols(f, c), mb_returns_.segment(f, c), critic_ws_,
+                                                critic_gradient_);
+                    reduce_.resize(critic_gradient_.size() + 1);
+                    reduce_.head(critic_gradient_.size()) = critic_gradient_;
+                    reduce_(critic_gradient_.size()) = loss;
+                    sum_over_ranks(reduce_, weight);
+                    critic_gradient_ = reduce_.head(critic_gradient_.size());
+                    stats.value_loss = reduce_(critic_gradient_.size());
+                }
                 critic_optimizer_.step(theta, critic_gradient_);
             }
         }
@@ -278,6 +340,7 @@ private:
     Eigen::MatrixXd mb_observations_;
     Eigen::VectorXd mb_returns_;
     Eigen::VectorXd critic_gradient_;
+    Eigen::VectorXd reduce_;  // data-parallel: the critic's gradient and loss summed over the ranks
     MlpWorkspace ws_;
     MlpWorkspace fisher_ws_;
     MlpWorkspace critic_ws_;
