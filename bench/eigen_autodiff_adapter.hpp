@@ -8,7 +8,12 @@
 #include <Eigen/Core>
 #include <unsupported/Eigen/AutoDiff>
 
-#include <traad/traad.hpp>
+#include <traad/autodiff/dual.hpp>
+#include <traad/core/errors.hpp>
+#include <traad/core/state.hpp>
+#include <traad/jacobian/colouring.hpp>
+#include <traad/jacobian/step_jacobian.hpp>
+#include <traad/road/leaders.hpp>
 
 // AutoDiffScalar mixes with double parameters like a traad::Dual does.
 template <class V>

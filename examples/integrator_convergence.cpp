@@ -16,10 +16,14 @@
 #include <string_view>
 #include <vector>
 
-#include <traad/traad.hpp>
+#include <traad/core/state.hpp>
 #include <traad/integrators/ballistic.hpp>
+#include <traad/integrators/explicit_euler.hpp>
 #include <traad/integrators/rk4.hpp>
 #include <traad/integrators/semi_implicit_euler.hpp>
+#include <traad/models/idm.hpp>
+#include <traad/road/ring_road.hpp>
+#include <traad/sim/simulation.hpp>
 
 namespace {
 

@@ -28,7 +28,8 @@
 #include <vector>
 
 #include <traad/integrators/cvodes.hpp>
-#include <traad/traad.hpp>
+#include <traad/models/idm.hpp>
+#include <traad/road/ring_road.hpp>
 
 namespace {
 

@@ -14,7 +14,11 @@
 #include <numeric>
 #include <string_view>
 
-#include <traad/traad.hpp>
+#include <traad/core/state.hpp>
+#include <traad/integrators/explicit_euler.hpp>
+#include <traad/models/idm.hpp>
+#include <traad/road/ring_road.hpp>
+#include <traad/sim/simulation.hpp>
 
 namespace {
 

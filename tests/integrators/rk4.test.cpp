@@ -2,6 +2,7 @@
 // Jacobians) against the dense Jacobian from duals through all four stages and against
 // central differences, the adjoint identity, its reach of four leaders, the clip after the
 // step, the parameter Jacobian against dual parameters, validation and a collision-free ring.
+// The linearisation on rings and a led lane is in rk4_linearisation.test.cpp (for compile time).
 
 #include <doctest/doctest.h>
 
@@ -23,103 +24,9 @@
 #include "support/scenarios.hpp"
 #include "support/test_models.hpp"
 
-namespace {
+#include "rk4_checks.hpp"
 
-using traad::TrafficState;
-
-// The dense 2N×2N step Jacobian (interleaved [x1 v1 …]) by one dual pass through `advance`
-// with all K = 2N directions seeded.
-template <int K, class Model, class Road>
-Eigen::MatrixXd dense_by_duals(const Model& model, const Road& road, const traad::Rk4& rk4,
-                               const TrafficState<double>& s, double t, TrafficState<double>* next = nullptr) {
-    using D = traad::Dual<double, K>;
-    const std::size_t n = s.size();
-    REQUIRE(static_cast<int>(2 * n) == K);
-    TrafficState<D> ds(n), dout;
-    for (std::size_t i = 0; i < n; ++i) {
-        ds.x[i] = traad::seed<K>(s.x[i], static_cast<int>(2 * i));
-        ds.v[i] = traad::seed<K>(s.v[i], static_cast<int>(2 * i + 1));
-    }
-    traad::Leaders<D> ws;
-    rk4.advance(model, road, ds, t, dout, ws);
-    Eigen::MatrixXd J(K, K);
-    for (std::size_t i = 0; i < n; ++i)
-        for (int j = 0; j < K; ++j) {
-            J(static_cast<Eigen::Index>(2 * i), j) = dout.x[i].d[static_cast<std::size_t>(j)];
-            J(static_cast<Eigen::Index>(2 * i + 1), j) = dout.v[i].d[static_cast<std::size_t>(j)];
-        }
-    if (next) {
-        next->resize(n);
-        for (std::size_t i = 0; i < n; ++i) {
-            next->x[i] = dout.x[i].v;
-            next->v[i] = dout.v[i].v;
-        }
-    }
-    return J;
-}
-
-TrafficState<double> vector_of(std::size_t n, double phase) {
-    TrafficState<double> u(n);
-    for (std::size_t i = 0; i < n; ++i) {
-        u.x[i] = std::sin(phase + 1.3 * static_cast<double>(i));
-        u.v[i] = std::cos(2.0 * phase + 0.7 * static_cast<double>(i));
-    }
-    return u;
-}
-
-double dot(const TrafficState<double>& a, const TrafficState<double>& b) {
-    double s = 0.0;
-    for (std::size_t i = 0; i < a.size(); ++i) s += a.x[i] * b.x[i] + a.v[i] * b.v[i];
-    return s;
-}
-
-// Checks one step's linearisation every way: next state (bit for bit) and the JVP and VJP
-// against the dense dual Jacobian, the adjoint identity, and the JVP against central differences.
-template <int K, class Road>
-void check_linearisation(const traad::Idm<>& idm, const Road& road, const traad::Rk4& rk4,
-                         const TrafficState<double>& s, double t) {
-    const std::size_t n = s.size();
-    TrafficState<double> next, lin_next, dual_next;
-    traad::Leaders<double> ws;
-    rk4.advance(idm, road, s, t, next, ws);
-    traad::Rk4::StepLinearisation lin;
-    rk4.advance_with_linearisation(idm, road, s, t, lin_next, ws, lin);
-    CHECK(lin_next.x == next.x);
-    CHECK(lin_next.v == next.v);
-    const Eigen::MatrixXd J = dense_by_duals<K>(idm, road, rk4, s, t, &dual_next);
-    CHECK(dual_next.x == next.x);
-    CHECK(dual_next.v == next.v);
-    const double scale = traad::test::scale_of(J);
-    for (int k = 0; k < 3; ++k) {
-        const auto u = vector_of(n, 0.4 + k), w = vector_of(n, 2.9 + 1.7 * k);
-        TrafficState<double> ju, jtw;
-        lin.apply(u, ju);
-        lin.apply_transpose(w, jtw);
-        const Eigen::VectorXd qu = u.to_interleaved(), qw = w.to_interleaved();
-        CHECK((ju.to_interleaved() - J * qu).cwiseAbs().maxCoeff() <= 1e-12 * scale);
-        CHECK((jtw.to_interleaved() - J.transpose() * qw).cwiseAbs().maxCoeff() <= 1e-12 * scale);
-        CHECK(std::abs(dot(jtw, u) - dot(w, ju)) <= 1e-12 * scale * static_cast<double>(n));
-        // Central differences along u.
-        const double h = 1e-6;
-        TrafficState<double> up = s, down = s, f_up, f_down;
-        for (std::size_t i = 0; i < n; ++i) {
-            up.x[i] += h * u.x[i];
-            up.v[i] += h * u.v[i];
-            down.x[i] -= h * u.x[i];
-            down.v[i] -= h * u.v[i];
-        }
-        rk4.advance(idm, road, up, t, f_up, ws);
-        rk4.advance(idm, road, down, t, f_down, ws);
-        double worst = 0.0;
-        for (std::size_t i = 0; i < n; ++i) {
-            worst = std::max(worst, std::abs((f_up.x[i] - f_down.x[i]) / (2 * h) - ju.x[i]));
-            worst = std::max(worst, std::abs((f_up.v[i] - f_down.v[i]) / (2 * h) - ju.v[i]));
-        }
-        CHECK(worst <= 1e-6 * scale);
-    }
-}
-
-}  // namespace
+using namespace rk4_test;
 
 TEST_CASE("RK4 on v' = c + k v is the degree-4 Taylor polynomial of the exact flow") {
     // For a linear ODE y' = A y RK4 gives y' = (I + hA + (hA)²/2 + (hA)³/6 + (hA)⁴/24) y; with
@@ -143,25 +50,6 @@ TEST_CASE("RK4 on v' = c + k v is the degree-4 Taylor polynomial of the exact fl
             CHECK(next.x[0] == doctest::Approx(3.0 + 10.0 * h * e1 + 1.5 * h * h * e2).epsilon(1e-14));
         }
     }
-}
-
-TEST_CASE("RK4 linearisation = duals through all four stages (JVP, VJP) = central differences") {
-    const traad::Idm<> idm{};
-    const traad::Rk4 rk4{0.2};
-    for (unsigned seed = 1; seed <= 4; ++seed) {
-        CAPTURE(seed);
-        {
-            auto sc = traad::test::random_scenario(7, 700 + seed, 5.0, 4.0, 40.0, 25.0, 0);
-            const traad::RingRoad ring{sc.ring_length};
-            check_linearisation<14>(idm, ring, rk4, sc.state, 1.0);
-            const traad::OpenLane led{traad::LeaderProfile{sc.state.x[0] + 30.0, 0.5, {12.0, 10.0, 14.0, 9.0}}};
-            check_linearisation<14>(idm, led, rk4, sc.state, 0.3);
-        }
-        auto sc = traad::test::random_scenario(3, 710 + seed, 5.0, 4.0, 40.0, 25.0, 0);
-        check_linearisation<6>(idm, traad::RingRoad{sc.ring_length}, rk4, sc.state, 0.0);
-    }
-    // A single vehicle following itself around a ring.
-    check_linearisation<2>(idm, traad::RingRoad{40.0}, rk4, traad::RingRoad{40.0}.evenly_spaced(1, 3.0), 0.0);
 }
 
 TEST_CASE("RK4 couples a vehicle to four vehicles ahead, not five: it is not single-stage") {

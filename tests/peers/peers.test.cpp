@@ -16,7 +16,14 @@
 
 #include <Eigen/Core>
 
-#include <traad/traad.hpp>
+#include <traad/core/state.hpp>
+#include <traad/integrators/explicit_euler.hpp>
+#include <traad/jacobian/policies.hpp>
+#include <traad/jacobian/step_jacobian.hpp>
+#include <traad/models/idm.hpp>
+#include <traad/road/ring_road.hpp>
+#include <traad/sim/simulation.hpp>
+#include <traad/sim/step.hpp>
 
 #include "../../bench/eigen_autodiff_adapter.hpp"
 #include "support/scenarios.hpp"
