@@ -4,6 +4,7 @@
 # Works as root or through sudo.
 #
 #   scripts/install-deps.sh           build, test, demo and the C++ benchmarks (and the Python package)
+#                                     (clang-14 and libclang-rt-14-dev: libFuzzer for tests/fuzz)
 #   scripts/install-deps.sh --bench   also python3-torch, the PyTorch baseline of `make bench`
 #   scripts/install-deps.sh --sumo    also SUMO 1.15 (sumo, sumo-tools), for `make test-sumo`
 set -euo pipefail
@@ -14,6 +15,7 @@ packages=(
   python3 python3-matplotlib python3-numpy
   pybind11-dev python3-dev python3-pytest
   openmpi-bin libopenmpi-dev
+  clang-14 libclang-rt-14-dev
 )
 for arg in "$@"; do
   case "$arg" in

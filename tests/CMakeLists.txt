@@ -175,3 +175,8 @@ endif()
 if(TARGET traad::mpi)
   add_subdirectory(mpi)
 endif()
+
+# Fuzzing (tests/fuzz/, label fuzz; docs/fuzzing.md): libFuzzer targets for the policy, student,
+# dataset and checkpoint readers and traad-sim's input, built with clang++-14 beside the main
+# build, each run for a few seconds on the committed seeds; skipped (exit 77) without libFuzzer.
+add_subdirectory(fuzz)
