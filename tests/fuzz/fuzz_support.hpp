@@ -10,7 +10,6 @@
 #include <fstream>
 #include <string>
 #include <string_view>
-#include <system_error>
 
 #include <unistd.h>
 
@@ -52,15 +51,13 @@ void must_succeed(const char* what, F&& f) {
     }
 }
 
-/// This process's own scratch directory (removed at exit), for readers that take a path.
+/// This process's own scratch directory, for readers that take a path: $TMPDIR/traad-fuzz-<pid>.
+/// libFuzzer ends the process with _Exit, so nothing removes it; run_fuzzer.cmake points TMPDIR
+/// into the test's work directory, which the next run clears.
 inline const std::filesystem::path& scratch() {
     static const std::filesystem::path dir = [] {
         const auto d = std::filesystem::temp_directory_path() / ("traad-fuzz-" + std::to_string(::getpid()));
         std::filesystem::create_directories(d);
-        std::atexit([] {
-            std::error_code ec;
-            std::filesystem::remove_all(scratch(), ec);
-        });
         return d;
     }();
     return dir;

@@ -20,6 +20,10 @@ set(_command "${FUZZER}" -max_total_time=${SECONDS} -rss_limit_mb=2048 -malloc_l
   "${WORK}/corpus" "${SEEDS}")
 string(REPLACE ";" " " _shown "${_command}")
 message(STATUS "${_shown}")
+# The targets' scratch files (fuzz_support.hpp) go below WORK, removed by the next run: libFuzzer
+# ends with _Exit, so the targets cannot remove them themselves.
+file(MAKE_DIRECTORY "${WORK}/tmp")
+set(ENV{TMPDIR} "${WORK}/tmp")
 execute_process(COMMAND ${_command} WORKING_DIRECTORY "${WORK}" RESULT_VARIABLE _rc)
 if(NOT _rc EQUAL 0)
   file(GLOB _found "${WORK}/crash-*" "${WORK}/leak-*" "${WORK}/oom-*" "${WORK}/timeout-*" "${WORK}/slow-unit-*")
