@@ -67,6 +67,18 @@ py::array view(const double* data, py::ssize_t rows, py::ssize_t cols, const py:
     return a;
 }
 
+py::array view_of(const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>& m,
+                  const py::object& owner) {
+    return view(m.data(), m.rows(), m.cols(), owner);
+}
+py::array view_of(const Eigen::VectorXd& m, const py::object& owner) { return view(m.data(), m.size(), -1, owner); }
+
+// A read-only property: the view of the buffer `(vector.*get)()` owned by the Python object.
+template <class Vector, class Get>
+auto buffer_view(Get get) {
+    return [get](py::object self) { return view_of((self.cast<const Vector&>().*get)(), self); };
+}
+
 // A read-only uint8 view of a vector of 0/1 flags owned by `owner`.
 py::array flags_view(const std::vector<unsigned char>& flags, const py::object& owner) {
     py::array a = py::array_t<std::uint8_t>({static_cast<py::ssize_t>(flags.size())}, {py::ssize_t{1}}, flags.data(), owner);
@@ -179,36 +191,12 @@ void bind_env(py::module_& m, const char* name, const char* doc, Make make = {})
         .def("episode_seed", &Vector::episode_seed, py::arg("b"), py::arg("k"))
         .def("finished_return", &Vector::finished_return, py::arg("b"))
         .def("finished_length", &Vector::finished_length, py::arg("b"))
-        .def_property_readonly("observations",
-                               [](py::object self) {
-                                   const auto& m = self.cast<const Vector&>().observations();
-                                   return view(m.data(), m.rows(), m.cols(), self);
-                               })
-        .def_property_readonly("final_observations",
-                               [](py::object self) {
-                                   const auto& m = self.cast<const Vector&>().final_observations();
-                                   return view(m.data(), m.rows(), m.cols(), self);
-                               })
-        .def_property_readonly("d_observation_d_action",
-                               [](py::object self) {
-                                   const auto& m = self.cast<const Vector&>().d_observation_d_action();
-                                   return view(m.data(), m.rows(), m.cols(), self);
-                               })
-        .def_property_readonly("rewards",
-                               [](py::object self) {
-                                   const auto& m = self.cast<const Vector&>().rewards();
-                                   return view(m.data(), m.size(), -1, self);
-                               })
-        .def_property_readonly("d_reward_d_action",
-                               [](py::object self) {
-                                   const auto& m = self.cast<const Vector&>().d_reward_d_action();
-                                   return view(m.data(), m.size(), -1, self);
-                               })
-        .def_property_readonly("state_gradient_norms",
-                               [](py::object self) {
-                                   const auto& m = self.cast<const Vector&>().state_gradient_norms();
-                                   return view(m.data(), m.size(), -1, self);
-                               })
+        .def_property_readonly("observations", buffer_view<Vector>(&Vector::observations))
+        .def_property_readonly("final_observations", buffer_view<Vector>(&Vector::final_observations))
+        .def_property_readonly("d_observation_d_action", buffer_view<Vector>(&Vector::d_observation_d_action))
+        .def_property_readonly("rewards", buffer_view<Vector>(&Vector::rewards))
+        .def_property_readonly("d_reward_d_action", buffer_view<Vector>(&Vector::d_reward_d_action))
+        .def_property_readonly("state_gradient_norms", buffer_view<Vector>(&Vector::state_gradient_norms))
         // 0/1 bytes: numpy reads them as bool without a copy (`.view(numpy.bool_)`).
         .def_property_readonly("terminated",
                                [](py::object self) { return flags_view(self.cast<const Vector&>().terminated(), self); })

@@ -132,35 +132,33 @@ public:
                                   "0 or at least steps = " + std::to_string(steps));
         if (!env_->running()) throw std::logic_error("traad: ClosedLoop::run: no episode is running (reset first)");
         gamma_ = gamma;
-        records_.clear();
-        records_.reserve(steps);
+        recorded_ = 0;
         double J = 0.0, discount = 1.0;
-        std::vector<double> observation = env_->last().observation;
         for (std::size_t k = 0; k < steps && env_->running(); ++k) {
-            Record& rec = records_.emplace_back();
+            // Records are reused from run to run: their vectors keep their capacity.
+            if (recorded_ == records_.size()) records_.emplace_back();
+            Record& rec = records_[recorded_++];
             rec.state = env_->state();
             rec.noise = env_->noise();
             rec.k = env_->total_steps();
             rec.previous_command = env_->previous_command();
-            rec.observation = observation;
+            rec.observation = env_->last().observation;  // o_k
             rec.action = policy.action(rec.observation) + (exploration.empty() ? 0.0 : exploration[k]);
-            const auto& r = env_->step(rec.action);
-            J += discount * r.reward;
+            J += discount * env_->step(rec.action).reward;
             discount *= gamma;
-            observation = r.observation;
         }
         return J;
     }
 
     /// Steps recorded by the last `run` (fewer than asked when the episode ended).
-    std::size_t steps() const noexcept { return records_.size(); }
+    std::size_t steps() const noexcept { return recorded_; }
 
     /// Adds ∂J/∂θ of the last `run` into `gradient` (policy.parameter_count() values). The
     /// policy must be the one `run` used. Throws InvalidArgument for a wrong size,
     /// std::logic_error before any run.
     template <DifferentiablePolicy Policy>
     void gradient(const Policy& policy, Eigen::Ref<Eigen::VectorXd> gradient) {
-        if (records_.empty()) throw std::logic_error("traad: ClosedLoop::gradient: no run recorded");
+        if (recorded_ == 0) throw std::logic_error("traad: ClosedLoop::gradient: no run recorded");
         if (static_cast<std::size_t>(gradient.size()) != policy.parameter_count())
             detail::throw_invalid("ClosedLoop::gradient", "gradient.size()", static_cast<double>(gradient.size()),
                                   std::to_string(policy.parameter_count()) + " (the policy's parameters)");
@@ -171,7 +169,7 @@ public:
         g_obs_.assign(o, 0.0);       // ∂J/∂o_{k+1}
         g_inputs_.assign(2 * n + 2, 0.0);
         g_policy_obs_.assign(o, 0.0);
-        for (std::size_t k = records_.size(); k-- > 0;) {
+        for (std::size_t k = recorded_; k-- > 0;) {
             step_vjp(records_[k], std::pow(gamma_, static_cast<double>(k)), mu);
             const double g_action = g_inputs_[2 * n];
             policy.vjp(records_[k].observation, g_action, g_policy_obs_, gradient);
@@ -221,7 +219,8 @@ private:
 
     Env* env_;
     double gamma_ = 1.0;
-    std::vector<Record> records_;
+    std::vector<Record> records_;  // records_[0 … recorded_) are the last run's
+    std::size_t recorded_ = 0;
     TrafficState<D> dual_state_;
     typename Env::template Transition<D> transition_;
     std::vector<double> lambda_, g_obs_, g_inputs_, g_policy_obs_;
