@@ -45,6 +45,12 @@ option(TRAAD_WERROR "Treat warnings as errors in traad's own tests, examples and
 option(TRAAD_TEST_DISCOVERY "Register every doctest test case as its own CTest test" OFF)
 option(TRAAD_INSTALL "Generate install rules and the traad package config" ${PROJECT_IS_TOP_LEVEL})
 option(TRAAD_USE_CCACHE "Use ccache as compiler launcher when it is found" ON)
+# The test programs' optimisation level, after the build type's flags (the last -O wins). -Og
+# keeps the suite's build about 40 % cheaper than -O2 (the Jacobian tests instantiate every
+# model x road x policy, and GCC's -O2 inlining of the dual arithmetic is most of their compile
+# time) at a run-time cost of about 1.3x; examples, tools and the Python module keep the build
+# type's flags. Empty: the build type's flags. Ignored with TRAAD_SANITIZE (its -O1 applies).
+set(TRAAD_TEST_OPTIMIZATION "-Og" CACHE STRING "Optimisation flag of the test programs (empty: the build type's)")
 
 if(PROJECT_IS_TOP_LEVEL)
   if(TRAAD_USE_CCACHE AND NOT DEFINED CMAKE_CXX_COMPILER_LAUNCHER)
@@ -172,6 +178,20 @@ if(TRAAD_BUILD_TESTS OR TRAAD_BUILD_EXAMPLES OR TRAAD_BUILD_BENCHMARKS OR TRAAD_
       "UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
   endif()
 
+  add_library(traad_project_test_optimization INTERFACE)
+  if(TRAAD_TEST_OPTIMIZATION AND NOT TRAAD_SANITIZE)
+    target_compile_options(traad_project_test_optimization INTERFACE
+      $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:${TRAAD_TEST_OPTIMIZATION}>)
+  endif()
+
+  # src/instances.cpp: what the tests, examples and tools instantiate once instead of in every
+  # translation unit (traad::Mlp's passes); they compile with TRAAD_EXTERN_TEMPLATES. Not for the
+  # benchmarks (their own -march) nor the Python module (it does not use the networks).
+  add_library(traad_project_instances OBJECT "${PROJECT_SOURCE_DIR}/src/instances.cpp")
+  target_link_libraries(traad_project_instances PUBLIC traad::traad)
+  target_link_libraries(traad_project_instances PRIVATE traad_project_warnings traad_project_sanitize)
+  target_compile_definitions(traad_project_instances PUBLIC TRAAD_EXTERN_TEMPLATES)
+
   add_library(traad_project_native INTERFACE)
   if(TRAAD_NATIVE)
     target_compile_options(traad_project_native INTERFACE
@@ -223,7 +243,8 @@ if(TRAAD_BUILD_EXAMPLES)
       set(_libs traad::cvodes)
     endif()
     add_executable(${_name} "${_src}")
-    target_link_libraries(${_name} PRIVATE ${_libs} traad_project_warnings traad_project_sanitize)
+    target_link_libraries(${_name} PRIVATE ${_libs} traad_project_warnings traad_project_sanitize
+      traad_project_instances)
     set_target_properties(${_name} PROPERTIES
       RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/examples")
     add_test(NAME example_${_name}

@@ -2,8 +2,8 @@
 #
 #   make demo            deps, Release build, run the ring_waves example from the repo root (-> out/),
 #                        then the committed trained ring policy against IDM only (spread, fuel)
-#   make test            deps + SUMO 1.15, Release (-O2, assertions on) build of everything, ctest
-#                        (the SUMO agreement included)
+#   make test            deps + SUMO 1.15, Release (-O2, assertions on; the test programs -Og) build
+#                        of everything, ctest (the SUMO agreement included)
 #   make test-sanitize   deps, Debug -O1 build with ASan + UBSan, ctest
 #   make test-sumo       deps + SUMO 1.15, Release build, the SUMO agreement tests (ctest -L sumo)
 #   make validation      as test-sumo, then regenerate docs/validation.md and its figure

@@ -19,7 +19,7 @@ endif()
 
 add_library(traad_doctest_main OBJECT support/doctest_main.cpp)
 target_link_libraries(traad_doctest_main PUBLIC
-  doctest::doctest traad_project_warnings traad_project_sanitize)
+  doctest::doctest traad_project_warnings traad_project_sanitize traad_project_test_optimization)
 
 # ---------------------------------------------------------------------------------------------
 # Collect the families
@@ -63,7 +63,8 @@ foreach(_family IN LISTS _traad_families)
 
   add_executable(${_target} ${_traad_family_sources_${_family}})
   target_link_libraries(${_target} PRIVATE
-    traad_doctest_main ${_libs} doctest::doctest traad_project_warnings traad_project_sanitize)
+    traad_doctest_main ${_libs} doctest::doctest traad_project_warnings traad_project_sanitize
+    traad_project_test_optimization traad_project_instances)
   target_include_directories(${_target} PRIVATE
     "${CMAKE_CURRENT_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/support")
   # Committed data (golden files) is read from the source tree: TRAAD_TESTS_DIR "/sumo/golden/…".

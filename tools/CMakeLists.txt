@@ -8,11 +8,11 @@ add_executable(traad-sim traad_sim.cpp)
 target_link_libraries(traad-sim PRIVATE traad::traad traad_project_warnings traad_project_sanitize)
 
 add_executable(traad-evaluate traad_evaluate.cpp)
-target_link_libraries(traad-evaluate PRIVATE traad::traad traad_project_warnings traad_project_sanitize)
+target_link_libraries(traad-evaluate PRIVATE traad::traad traad_project_warnings traad_project_sanitize traad_project_instances)
 
 if(TARGET traad::mpi)
   add_executable(traad-sweep traad_sweep.cpp)
-  target_link_libraries(traad-sweep PRIVATE traad::mpi traad_project_warnings traad_project_sanitize)
+  target_link_libraries(traad-sweep PRIVATE traad::mpi traad_project_warnings traad_project_sanitize traad_project_instances)
   if(TRAAD_INSTALL)
     install(TARGETS traad-sweep RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}" OPTIONAL)
   endif()

@@ -23,7 +23,8 @@ endif()
 # Data-parallel PPO and TRPO on 2 ranks against one process (data_parallel.cpp).
 find_package(doctest 2.4 REQUIRED CONFIG)
 add_executable(traad_tests_mpi data_parallel.cpp)
-target_link_libraries(traad_tests_mpi PRIVATE traad::mpi doctest::doctest traad_project_warnings traad_project_sanitize)
+target_link_libraries(traad_tests_mpi PRIVATE traad::mpi doctest::doctest traad_project_warnings traad_project_sanitize
+  traad_project_test_optimization traad_project_instances)
 target_include_directories(traad_tests_mpi PRIVATE "${PROJECT_SOURCE_DIR}/tests/support")
 add_test(NAME mpi_data_parallel
   COMMAND "${MPIEXEC_EXECUTABLE}" ${_traad_mpiexec_flags} ${MPIEXEC_NUMPROC_FLAG} 2

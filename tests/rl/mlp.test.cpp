@@ -164,3 +164,28 @@ TEST_CASE("Mlp forward_each: a column's bits do not depend on its batch, and it 
     }
     CHECK_THROWS_AS(net.forward_each(theta, random_matrix(2, 4, rng), ws), traad::InvalidArgument);
 }
+
+TEST_CASE("BasicMlp<float> starts from double's weights rounded and agrees with it to float rounding") {
+    traad::EnvRandom rng_double(11), rng_float(11);
+    const traad::Mlp net({3, 6, 2});
+    const traad::BasicMlp<float> net_float({3, 6, 2});
+    const Eigen::VectorXd theta = net.initial_parameters(rng_double, 1.3, 0.7);
+    const Eigen::VectorXf theta_float = net_float.initial_parameters(rng_float, 1.3, 0.7);
+    CHECK(theta_float == theta.cast<float>());
+
+    traad::EnvRandom rng(3);
+    const Eigen::MatrixXd x = random_matrix(3, 5, rng);
+    const Eigen::MatrixXd w = random_matrix(2, 5, rng);
+    traad::MlpWorkspace ws;
+    traad::BasicMlpWorkspace<float> ws_float;
+    const Eigen::MatrixXd y = net.forward(theta, x, ws);
+    const Eigen::MatrixXf y_float = net_float.forward(theta_float, x.cast<float>(), ws_float);
+    CHECK((y_float.cast<double>() - y).norm() < 1e-5 * (1.0 + y.norm()));
+    CHECK((y_float.cast<double>() - y).norm() > 0.0);  // it did compute in float
+
+    Eigen::VectorXd grad = Eigen::VectorXd::Zero(theta.size());
+    Eigen::VectorXf grad_float = Eigen::VectorXf::Zero(theta_float.size());
+    net.backward(theta, w, ws, grad);
+    net_float.backward(theta_float, w.cast<float>(), ws_float, grad_float);
+    CHECK((grad_float.cast<double>() - grad).norm() < 1e-5 * (1.0 + grad.norm()));
+}
