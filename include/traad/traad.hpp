@@ -1,8 +1,11 @@
 #pragma once
 /// \file
-/// Everything in traad that needs no compiled dependency (only Eigen). The SUNDIALS-based
-/// integrator comes with its own header, `traad/integrators/cvodes.hpp`, and the
-/// `traad::cvodes` CMake target.
+/// The simulator and its derivatives: dual numbers, models, roads, integrators, Jacobian policies,
+/// rollouts, objectives and rewards, the RL environments and their closed-loop gradient — all that
+/// needs no compiled dependency (only Eigen). Cheap to include; the learners are opt-in:
+/// `traad/rl.hpp` (PPO, TRPO, networks, policy files) and `traad/distill.hpp` (distillation).
+/// The SUNDIALS-based integrator comes with its own header, `traad/integrators/cvodes.hpp`, and
+/// the `traad::cvodes` CMake target; MPI with `traad/mpi/data_parallel.hpp` and `traad::mpi`.
 
 #include "traad/autodiff/dual.hpp"
 #include "traad/autodiff/eigen.hpp"
@@ -11,17 +14,11 @@
 #include "traad/core/math.hpp"
 #include "traad/core/random.hpp"
 #include "traad/core/state.hpp"
-#include "traad/distill/behaviour_cloning.hpp"
-#include "traad/distill/dagger.hpp"
-#include "traad/distill/distill_dataset.hpp"
-#include "traad/distill/gating_mask.hpp"
-#include "traad/distill/imitation_loss.hpp"
-#include "traad/distill/student.hpp"
-#include "traad/distill/student_file.hpp"
-#include "traad/distill/student_observation.hpp"
+#include "traad/env/closed_loop.hpp"
 #include "traad/env/environment.hpp"
 #include "traad/env/episode_metrics.hpp"
 #include "traad/env/figure_eight_env.hpp"
+#include "traad/env/follower_stopper.hpp"
 #include "traad/env/lane_env.hpp"
 #include "traad/env/random.hpp"
 #include "traad/env/ring_env.hpp"
@@ -49,18 +46,6 @@
 #include "traad/road/leaders.hpp"
 #include "traad/road/open_lane.hpp"
 #include "traad/road/ring_road.hpp"
-#include "traad/rl/adam.hpp"
-#include "traad/rl/advantage.hpp"
-#include "traad/rl/gaussian_policy.hpp"
-#include "traad/rl/mlp.hpp"
-#include "traad/rl/normalization.hpp"
-#include "traad/rl/on_policy.hpp"
-#include "traad/rl/policy_controller.hpp"
-#include "traad/rl/policy_file.hpp"
-#include "traad/rl/ppo.hpp"
-#include "traad/rl/progress.hpp"
-#include "traad/rl/sample_enhancement.hpp"
-#include "traad/rl/trpo.hpp"
 #include "traad/sim/rollout.hpp"
 #include "traad/sim/simulation.hpp"
 #include "traad/sim/step.hpp"
