@@ -42,7 +42,7 @@
 #include <traad/env/closed_loop.hpp>
 #include <traad/env/ring_env.hpp>
 #include <traad/objectives/rewards.hpp>
-#include <traad/env/random.hpp>
+#include <traad/core/random.hpp>
 #include <traad/rl/adam.hpp>
 #include <traad/rl/deterministic_policy.hpp>
 #include <traad/rl/policy_file.hpp>

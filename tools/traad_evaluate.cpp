@@ -58,7 +58,7 @@
 #include <traad/env/episode_metrics.hpp>
 #include <traad/env/figure_eight_env.hpp>
 #include <traad/env/follower_stopper.hpp>
-#include <traad/env/random.hpp>
+#include <traad/core/random.hpp>
 #include <traad/env/ring_env.hpp>
 #include <traad/rl/policy_controller.hpp>
 #include <traad/rl/policy_file.hpp>

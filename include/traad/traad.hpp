@@ -20,7 +20,6 @@
 #include "traad/env/figure_eight_env.hpp"
 #include "traad/env/follower_stopper.hpp"
 #include "traad/env/lane_env.hpp"
-#include "traad/env/random.hpp"
 #include "traad/env/ring_env.hpp"
 #include "traad/env/traffic_env.hpp"
 #include "traad/env/vector_env.hpp"

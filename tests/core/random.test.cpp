@@ -58,3 +58,14 @@ TEST_CASE("uniform_draw over steps and vehicles is uniform and uncorrelated") {
     CHECK(std::abs(lag_step / N) < bound);
     CHECK(std::abs(lag_seed / N) < bound);
 }
+
+TEST_CASE("EnvRandom::derive_seed is SplitMix64's sequence from the base seed") {
+    // The first outputs of SplitMix64 seeded with 0 (Vigna's reference splitmix64.c):
+    // 0xe220a8397b1dcdaf, 0x6e789e6aa1b965f4, 0x06c45d188009454f.
+    static_assert(traad::EnvRandom::derive_seed(0, 0) == 0xe220a8397b1dcdafULL);
+    static_assert(traad::EnvRandom::derive_seed(0, 1) == 0x6e789e6aa1b965f4ULL);
+    static_assert(traad::EnvRandom::derive_seed(0, 2) == 0x06c45d188009454fULL);
+    // Seeding at base is the same sequence shifted: state base + (k + 1) γ.
+    constexpr std::uint64_t gamma = 0x9e3779b97f4a7c15ULL;
+    CHECK(traad::EnvRandom::derive_seed(gamma, 0) == traad::EnvRandom::derive_seed(0, 1));
+}

@@ -16,7 +16,7 @@
 #include "traad/distill/student.hpp"
 #include "traad/distill/student_observation.hpp"
 #include "traad/env/environment.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/env/ring_env.hpp"
 #include "traad/rl/gaussian_policy.hpp"
 #include "traad/rl/mlp.hpp"

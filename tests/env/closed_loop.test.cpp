@@ -19,7 +19,7 @@
 #include <traad/env/closed_loop.hpp>
 #include <traad/env/figure_eight_env.hpp>
 #include <traad/env/ring_env.hpp>
-#include <traad/env/random.hpp>
+#include <traad/core/random.hpp>
 #include <traad/rl/deterministic_policy.hpp>
 #include <traad/road/figure_eight.hpp>
 

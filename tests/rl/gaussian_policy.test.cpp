@@ -9,7 +9,7 @@
 #include <Eigen/Core>
 
 #include "traad/core/errors.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/rl/gaussian_policy.hpp"
 
 namespace {

@@ -17,7 +17,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/rl/gaussian_policy.hpp"
 #include "traad/rl/normalization.hpp"
 #include "traad/rl/ppo.hpp"

@@ -8,7 +8,7 @@
 #include <Eigen/Core>
 
 #include "traad/core/errors.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/rl/mlp.hpp"
 
 namespace {

@@ -8,7 +8,7 @@
 #include <Eigen/Core>
 
 #include "text_file_checks.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/rl/policy_file.hpp"
 
 namespace {

@@ -24,7 +24,7 @@
 #include <vector>
 
 #include "traad/env/environment.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 
 namespace traad::test {
 

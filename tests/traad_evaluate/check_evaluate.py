@@ -33,7 +33,7 @@ MASK = (1 << 64) - 1
 
 
 def derive_seed(base, k):
-    """EnvRandom::derive_seed (env/random.hpp): SplitMix64's output at base + (k + 1) gamma."""
+    """EnvRandom::derive_seed (core/random.hpp): SplitMix64's output at base + (k + 1) gamma."""
     z = (base + (k + 1) * 0x9E3779B97F4A7C15) & MASK
     z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
     z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK

@@ -27,7 +27,7 @@
 #include "traad/distill/distill_dataset.hpp"
 #include "traad/distill/imitation_loss.hpp"
 #include "traad/distill/student.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/rl/adam.hpp"
 
 namespace traad {

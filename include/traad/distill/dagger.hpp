@@ -39,7 +39,7 @@
 #include "traad/distill/distill_dataset.hpp"
 #include "traad/distill/gating_mask.hpp"
 #include "traad/env/environment.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 
 namespace traad {
 

@@ -22,7 +22,7 @@
 #include "traad/core/errors.hpp"
 #include "traad/distill/student_observation.hpp"
 #include "traad/env/environment.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/rl/mlp.hpp"
 
 namespace traad {

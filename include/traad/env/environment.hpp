@@ -42,7 +42,7 @@
 
 #include "traad/core/errors.hpp"
 #include "traad/core/state.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/models/idm.hpp"
 #include "traad/road/leaders.hpp"
 

@@ -30,7 +30,7 @@
 #include "traad/core/errors.hpp"
 #include "traad/core/state.hpp"
 #include "traad/env/environment.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/env/traffic_env.hpp"
 #include "traad/objectives/fuel.hpp"
 #include "traad/objectives/rewards.hpp"

@@ -72,7 +72,7 @@
 #include "traad/core/errors.hpp"
 #include "traad/core/state.hpp"
 #include "traad/env/environment.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/integrators/explicit_euler.hpp"
 #include "traad/models/idm.hpp"
 #include "traad/models/krauss.hpp"

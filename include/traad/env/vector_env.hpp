@@ -45,7 +45,7 @@
 #include "traad/core/errors.hpp"
 #include "traad/core/worker_pool.hpp"
 #include "traad/env/environment.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 
 namespace traad {
 

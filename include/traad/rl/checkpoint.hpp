@@ -29,7 +29,7 @@
 
 #include <Eigen/Core>
 
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/rl/adam.hpp"
 
 namespace traad {

@@ -46,7 +46,7 @@
 #include <Eigen/QR>
 
 #include "traad/core/errors.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 
 namespace traad {
 

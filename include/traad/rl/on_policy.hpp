@@ -48,7 +48,7 @@
 
 #include "traad/core/errors.hpp"
 #include "traad/env/environment.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/env/vector_env.hpp"
 #include "traad/rl/advantage.hpp"
 #include "traad/rl/checkpoint.hpp"
