@@ -1,10 +1,11 @@
-// ClosedLoop (env/closed_loop.hpp): the reverse-mode gradient of a closed-loop return with
-// respect to the policy's parameters, checked twice — against forward-mode duals carried through
-// the same closed loop (TrafficEnv::transition_from with dual state, action and command) and
-// against central differences of the return — on the ring with the gate active and on the
-// figure-eight with its changing leader graph; DeterministicPolicy's VJPs (an MLP with its
-// observation normaliser) against central differences, and through ClosedLoop; plus
-// transition_from against step and bad input.
+// ClosedLoop (env/closed_loop.hpp) on the ring: each O(N) backward step (TransitionAdjoint,
+// env/transition_adjoint.hpp) against dense forward-mode duals of transition_from, with the gate,
+// the safe-speed cap and the command clip active and the seam (vehicle 0 follows N − 1); the
+// return's gradient against forward-mode duals carried through the same closed loop and central
+// differences of J; with an MLP policy (DeterministicPolicy, its VJPs against central
+// differences) against the old dense-dual recursion and central differences; the two memory
+// modes bit for bit; transition_from against step; bad input. The figure-eight and the lane are
+// in closed_loop_figure_eight.test.cpp and closed_loop_lane.test.cpp.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -17,101 +18,14 @@
 
 #include <traad/autodiff/dual.hpp>
 #include <traad/env/closed_loop.hpp>
-#include <traad/env/figure_eight_env.hpp>
 #include <traad/env/ring_env.hpp>
 #include <traad/core/random.hpp>
+#include <traad/env/transition_adjoint.hpp>
 #include <traad/rl/deterministic_policy.hpp>
-#include <traad/road/figure_eight.hpp>
 
-namespace {
+#include "closed_loop_checks.hpp"
 
-constexpr int P = 4;  // parameters differentiated by the forward-mode check
-using DP = traad::Dual<double, P>;
-
-struct DualRun {
-    DP J{0.0};
-    std::size_t gated = 0;
-    std::size_t leader_changes = 0;
-};
-
-// J = Σ γ^k r_k through `steps` steps from env's current state with a = wᵀo + b, carried in
-// duals whose directions are θ[seeds[j]]; a copy of env supplies each step's noise and index.
-template <class Env>
-DualRun dual_return(Env env, const traad::LinearPolicy& policy, std::size_t steps, double gamma,
-                    const std::vector<std::size_t>& seeds) {
-    std::vector<DP> theta(policy.parameter_count());
-    for (std::size_t j = 0; j < theta.size(); ++j) theta[j] = DP(policy.parameters()[static_cast<Eigen::Index>(j)]);
-    for (std::size_t d = 0; d < seeds.size(); ++d) theta[seeds[d]].d[d] = 1.0;
-    traad::TrafficState<DP> s(env.state().size());
-    for (std::size_t i = 0; i < s.size(); ++i) {
-        s.x[i] = DP(env.state().x[i]);
-        s.v[i] = DP(env.state().v[i]);
-    }
-    std::vector<DP> o;
-    for (double value : env.last().observation) o.push_back(DP(value));
-    DP previous(env.previous_command());
-    typename Env::template Transition<DP> tr;
-    DualRun out;
-    std::vector<int> leaders;
-    double discount = 1.0;
-    for (std::size_t k = 0; k < steps && env.running(); ++k) {
-        const DP a = policy.action_of<DP, DP>(std::span<const DP>(o), std::span<const DP>(theta));
-        env.transition_from(s, a, previous, env.noise(), env.total_steps(), tr);
-        env.step(a.v);  // the same step in doubles: the copy moves on with the same noise
-        // The dual values are the environment's own numbers, bit for bit.
-        for (std::size_t i = 0; i < s.size(); ++i) {
-            REQUIRE(tr.state.x[i].v == env.state().x[i]);
-            REQUIRE(tr.state.v[i].v == env.state().v[i]);
-        }
-        REQUIRE(tr.reward.v == env.last().reward);
-        out.J += discount * tr.reward;
-        discount *= gamma;
-        out.gated += tr.gated ? 1 : 0;
-        if (!leaders.empty() && leaders != tr.leaders.index) ++out.leader_changes;
-        leaders = tr.leaders.index;
-        s = tr.state;
-        o = tr.observation;
-        previous = tr.command;
-    }
-    return out;
-}
-
-template <class Env>
-double closed_loop_return(Env env, const traad::LinearPolicy& policy, std::size_t steps, double gamma) {
-    traad::ClosedLoop<Env> loop{env};
-    return loop.run(policy, steps, gamma);
-}
-
-template <class Env>
-void check_three_ways(const Env& start, const traad::LinearPolicy& policy, std::size_t steps, double gamma,
-                      const std::vector<std::size_t>& seeds, DualRun& dual) {
-    Env env = start;
-    traad::ClosedLoop<Env> loop{env};
-    const double J = loop.run(policy, steps, gamma);
-    REQUIRE(loop.steps() == steps);
-    Eigen::VectorXd reverse = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(policy.parameter_count()));
-    loop.gradient(policy, reverse);
-
-    dual = dual_return(start, policy, steps, gamma, seeds);
-    CHECK(dual.J.v == J);  // the same closed loop
-    for (std::size_t d = 0; d < seeds.size(); ++d) {
-        const auto j = static_cast<Eigen::Index>(seeds[d]);
-        CAPTURE(j);
-        const double forward = dual.J.d[d];
-        CHECK(std::abs(reverse[j] - forward) <= 1e-9 * std::max(1.0, std::abs(forward)));
-        const double h = 1e-6;
-        Eigen::VectorXd plus = policy.parameters(), minus = policy.parameters();
-        plus[j] += h;
-        minus[j] -= h;
-        const double fd = (closed_loop_return(start, traad::LinearPolicy{plus}, steps, gamma) -
-                           closed_loop_return(start, traad::LinearPolicy{minus}, steps, gamma)) /
-                          (2 * h);
-        CHECK(std::abs(reverse[j] - fd) <= 1e-5 * std::max(1.0, std::abs(fd)));
-        CHECK(std::abs(forward) > 1e-6);  // a parameter that matters
-    }
-}
-
-}  // namespace
+using namespace closed_loop_checks;
 
 TEST_CASE("ClosedLoop on the ring: reverse mode = forward duals = central differences, gate active") {
     traad::RingScenario sc;
@@ -124,21 +38,6 @@ TEST_CASE("ClosedLoop on the ring: reverse mode = forward duals = central differ
     check_three_ways(env, policy, 200, 0.99, {0, 1, 2, 3}, dual);
     CHECK(dual.gated > 0);    // the gate's derivative (0 w.r.t. the action) is exercised
     CHECK(dual.gated < 200);  // and the policy's
-}
-
-TEST_CASE("ClosedLoop on the figure-eight: through the crossing's changing leader graph") {
-    traad::FigureEightScenario<traad::FigureEight> eight;  // FLOW's (a named scenario: FigureEight's constructor is explicit)
-    eight.env.gating = {true, 0.0};  // no collision: the expert brakes when it must
-    traad::FigureEightEnv<traad::FigureEight> env{eight};
-    env.reset(5);
-    for (int k = 0; k < 150; ++k) env.step(1.0);  // moving traffic, leaders changing at the crossing
-    Eigen::VectorXd theta = Eigen::VectorXd::Zero(29);
-    for (Eigen::Index j = 0; j < 28; ++j) theta[j] = 0.2 * std::sin(1.7 * static_cast<double>(j));
-    theta[28] = 0.5;
-    const traad::LinearPolicy policy{theta};
-    DualRun dual;
-    check_three_ways(env, policy, 150, 1.0, {0, 7, 20, 28}, dual);
-    CHECK(dual.leader_changes > 0);
 }
 
 TEST_CASE("transition_from at the current state equals transition and step") {
@@ -182,6 +81,17 @@ TEST_CASE("ClosedLoop and transition_from refuse bad input before anything chang
     traad::TrafficState<double> small(2);
     CHECK_THROWS_WITH_AS(env.transition_from(small, 0.0, 0.0, env.noise(), env.total_steps(), tr),
                          doctest::Contains("s.size()"), traad::InvalidArgument);
+    CHECK_THROWS_WITH_AS((traad::ClosedLoop<traad::RingEnv<>>{env, static_cast<traad::ClosedLoopMemory>(7)}),
+                         doctest::Contains("memory"), traad::InvalidArgument);
+    traad::TransitionAdjoint<traad::RingEnv<>> adjoint;
+    const std::vector<double> g3(3, 0.0), g2(2, 0.0);
+    CHECK_THROWS_WITH_AS(adjoint.apply(env, env.state(), 0.0, 0.0, env.noise(), env.total_steps(), 1.0, small, 0.0, g3),
+                         doctest::Contains("lambda.size()"), traad::InvalidArgument);
+    const traad::TrafficState<double> lambda(env.state().size());
+    CHECK_THROWS_WITH_AS(adjoint.apply(env, env.state(), 0.0, 0.0, env.noise(), env.total_steps(), 1.0, lambda, 0.0, g2),
+                         doctest::Contains("g_observation.size()"), traad::InvalidArgument);
+    CHECK_THROWS_WITH_AS(adjoint.apply(env, env.state(), 0.0, 0.0, noise, env.total_steps(), 1.0, lambda, 0.0, g3),
+                         doctest::Contains("noise.size()"), traad::InvalidArgument);
 }
 
 namespace {
@@ -257,4 +167,102 @@ TEST_CASE("ClosedLoop with an MLP policy: reverse mode = central differences of 
         CHECK(g[k] == doctest::Approx(fd).epsilon(1e-5).scale(1e-3));
         CHECK(std::abs(fd) > 1e-4);
     }
+}
+
+TEST_CASE("ClosedLoop with an MLP policy: reverse mode = the dense-dual recursion") {
+    traad::RingScenario sc;
+    sc.env.gating = {true, 0.0};
+    traad::RingEnv<> start{sc};
+    start.reset(21);
+    const traad::DeterministicPolicy policy{small_mlp_policy()};
+    check_close(closed_loop_gradient(start, policy, 60, 0.99), reference_gradient(start, policy, 60, 0.99), 1e-9);
+}
+
+TEST_CASE("TransitionAdjoint on the ring = dense duals: gate, clip and seam; then the safe-speed cap") {
+    const std::vector<double> offsets{0.0, 1.5, -0.4, 2.5, -1.8, 0.3};  // some clipped to [-1, 1]
+    const traad::LinearPolicy policy{(Eigen::VectorXd(4) << -0.1, 0.8, 0.3, 0.05).finished()};
+    SUBCASE("the gate") {
+        traad::RingScenario sc;
+        sc.env.gating = {true, 0.0};
+        traad::RingEnv<> env{sc};
+        env.reset(11);
+        const StepCounts counts = check_backward_steps(env, policy, 200, offsets);
+        CHECK(counts.steps == 200);
+        CHECK(counts.gated > 0);
+        CHECK(counts.gated < counts.steps);
+        CHECK(counts.clipped > 0);
+        for (std::size_t term = 0; term < 4; ++term) CHECK(counts.nonzero[term] > 0);
+    }
+    SUBCASE("the safe-speed cap") {
+        traad::RingScenario sc;
+        sc.env.safe_speed.enabled = true;
+        traad::RingEnv<> env{sc};
+        env.reset(4);
+        const traad::LinearPolicy eager{(Eigen::VectorXd(4) << 0.0, 0.0, 0.0, 0.9).finished()};  // closes in
+        const StepCounts counts = check_backward_steps(env, eager, 120, offsets);
+        CHECK(counts.capped > 0);
+        CHECK(counts.capped < counts.steps);
+        for (std::size_t term = 0; term < 4; ++term) CHECK(counts.nonzero[term] > 0);
+    }
+}
+
+TEST_CASE("ClosedLoop on the ring with the safe-speed cap: reverse mode = forward duals = central differences") {
+    traad::RingScenario sc;
+    sc.env.safe_speed.enabled = true;
+    traad::RingEnv<> env{sc};
+    env.reset(4);
+    const traad::LinearPolicy policy{(Eigen::VectorXd(4) << -0.2, 0.5, 0.4, 0.9).finished()};
+    DualRun dual;
+    check_three_ways(env, policy, 150, 0.99, {0, 1, 2, 3}, dual);
+    CHECK(dual.capped > 0);
+}
+
+TEST_CASE("The ring's observation VJP and the leaders' adjoint against duals") {
+    traad::RingEnv<> env{};
+    env.reset(8);
+    for (int k = 0; k < 30; ++k) env.step(0.1);
+    check_observation_adjoint(env, 3);
+}
+
+TEST_CASE("ClosedLoop's checkpoints give the stored states' gradient bit for bit, in less memory") {
+    traad::RingScenario sc;
+    sc.env.gating = {true, 0.0};
+    traad::RingEnv<> start{sc};
+    start.reset(21);
+    const traad::DeterministicPolicy mlp{small_mlp_policy()};
+    const traad::LinearPolicy linear{(Eigen::VectorXd(4) << -0.1, 0.8, 0.3, 0.05).finished()};
+    for (std::size_t steps : {std::size_t{1}, std::size_t{150}, std::size_t{400}}) {
+        CAPTURE(steps);
+        const Eigen::VectorXd stored = closed_loop_gradient(start, mlp, steps, 0.99);
+        const Eigen::VectorXd recomputed = closed_loop_gradient(start, mlp, steps, 0.99, traad::ClosedLoopMemory::checkpoints);
+        CHECK((stored.array() == recomputed.array()).all());
+        CHECK(stored.cwiseAbs().maxCoeff() > 0.0);
+        const Eigen::VectorXd a = closed_loop_gradient(start, linear, steps, 0.99);
+        const Eigen::VectorXd b = closed_loop_gradient(start, linear, steps, 0.99, traad::ClosedLoopMemory::checkpoints);
+        CHECK((a.array() == b.array()).all());
+    }
+    // 150 steps asked, the horizon ends the episode after 100 (10 checkpoints of 13 steps, the last one short).
+    traad::RingScenario short_sc = sc;
+    short_sc.env.horizon = 100;
+    traad::RingEnv<> short_start{short_sc};
+    short_start.reset(21);
+    auto env = short_start;
+    traad::ClosedLoop<traad::RingEnv<>> loop{env, traad::ClosedLoopMemory::checkpoints};
+    loop.run(linear, 150, 1.0);
+    CHECK(loop.steps() == 100);
+    CHECK(loop.checkpoint_interval() == 13);
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(4);
+    loop.gradient(linear, g);
+    CHECK((g.array() == closed_loop_gradient(short_start, linear, 150, 1.0).array()).all());
+    // The recording: 400 stored records against 20 checkpoints, 20 recomputed records and 400 actions.
+    auto e1 = start, e2 = start;
+    traad::ClosedLoop<traad::RingEnv<>> stored{e1}, checkpointed{e2, traad::ClosedLoopMemory::checkpoints};
+    stored.run(linear, 400, 0.99);
+    checkpointed.run(linear, 400, 0.99);
+    Eigen::VectorXd g1 = Eigen::VectorXd::Zero(4), g2 = Eigen::VectorXd::Zero(4);
+    stored.gradient(linear, g1);
+    checkpointed.gradient(linear, g2);
+    CHECK(checkpointed.checkpoint_interval() == 20);
+    CHECK(stored.recording_bytes() >= 400 * (3 * 22 + 3) * sizeof(double));
+    CHECK(checkpointed.recording_bytes() < stored.recording_bytes() / 2);
 }

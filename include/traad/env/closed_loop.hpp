@@ -19,13 +19,22 @@
 ///     (∂J/∂s_k, ∂J/∂a_k, ∂J/∂u_{k−1}) = (λ, μ, γ^k, g) · ∂F/∂(s_k, a_k, u_{k−1})
 ///     ∂J/∂θ += ∂J/∂a_k · ∂π/∂θ (o_k),    g ← ∂J/∂a_k · ∂π/∂o (o_k),   λ ← ∂J/∂s_k,  μ ← ∂J/∂u_{k−1}
 ///
-/// The row vector (λ, μ, γ^k, g) · ∂F/∂(·) of each step comes from forward-mode duals through
-/// `TrafficEnv::transition_from` — the environment's own step, gate, cap, clip, road (the
-/// figure-eight's changing leader graph, the ring's seam), reward and observation — seeded in
-/// chunks of K = 8 of the 2N + 2 inputs: (2N + 2)/8 dual passes of one step per step, exact to
-/// round-off. That is O(N²) per step (each pass is O(N)); fine for FLOW's scenarios (N ≤ 22:
-/// 6 passes), not yet for N in the thousands. Memory: the states, noise, observations and
-/// actions of the T steps, O(T (N + O)) doubles.
+/// The row vector (λ, μ, γ^k, g) · ∂F/∂(·) of each step is `TransitionAdjoint`
+/// (env/transition_adjoint.hpp): the double step recomputed, the reward's hand-derived gradient
+/// and the scenario's `observe_vjp` folded into ∂J/∂s', the humans' IDM partials, one 5-direction
+/// dual pass of the controlled vehicle's step (gate, cap, clips), and the road's leaders
+/// transposed by their contract (the ring's seam, the figure-eight's changing leader graph) —
+/// O(N) per step, exact to round-off, no allocation once warm.
+///
+/// Memory (`ClosedLoopMemory`). `store_states` (the default) keeps each step's record: the state
+/// s_k (2N doubles), the noise ξ_k (N), the observation o_k (O) and k, u_{k−1}, a_k — about
+/// 8 (3N + O) + 120 bytes a step (24·10⁴ bytes at N = 10⁴ on the ring: 2.4 GB for T = 10⁴).
+/// `checkpoints` keeps every c-th record, c = ⌈√T⌉, with a copy of the environment's generator
+/// (`EnvRandom`, 2.5 KB) and all T actions; `gradient` recomputes each segment of c steps from
+/// its checkpoint (`transition_from`, which is `step` bit for bit, and `draw_noise`, which
+/// replays the noise) into a buffer of c records and runs the backward over it: about 2 √T
+/// records plus 8 T bytes (49 MB at N = T = 10⁴), one extra double step per step, and the same
+/// gradient bit for bit (docs/environments.md has the measured numbers).
 ///
 /// A policy is a `DifferentiablePolicy` (below); `LinearPolicy` is a = wᵀo + b.
 ///
@@ -36,9 +45,12 @@
 ///     loop.gradient(policy, g);                 // g += ∂J/∂θ
 ///
 /// `run` steps the environment (it is left after the T-th step); `gradient` only reads the
-/// recording. The tests check ∂J/∂θ against forward-mode duals through the same closed loop and
-/// against central differences of J, on the ring (gate active, the seam crossed) and the
-/// figure-eight.
+/// recording and the environment's current episode (its road), so the environment must not be
+/// reset in between. The tests check each backward step against dense forward-mode duals of
+/// `transition_from`, and ∂J/∂θ against forward-mode duals through the same closed loop and
+/// central differences of J, on the ring (gate, safe-speed cap, the seam crossed), the
+/// figure-eight (leader changes) and the lane, with a linear and an MLP policy, in both memory
+/// modes.
 #include <algorithm>
 #include <cmath>
 #include <concepts>
@@ -46,13 +58,15 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 
-#include "traad/autodiff/dual.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/state.hpp"
+#include "traad/env/random.hpp"
+#include "traad/env/transition_adjoint.hpp"
 
 namespace traad {
 
@@ -108,15 +122,24 @@ private:
     Eigen::VectorXd theta_;
 };
 
+/// What `ClosedLoop` keeps of a run for its backward pass (file comment).
+enum class ClosedLoopMemory {
+    store_states,  ///< every step's state, noise and observation
+    checkpoints,   ///< every c-th step's, c = ⌈√T⌉, with the generator; the steps between recomputed
+};
+
 /// Records a closed-loop segment of one `TrafficEnv` and back-propagates its return (file comment).
 template <class Env>
 class ClosedLoop {
 public:
-    static constexpr int chunk = 8;  ///< dual directions per pass of the backward step
-    using D = Dual<double, chunk>;
-
-    /// The loop drives `env`, which must outlive it.
-    explicit ClosedLoop(Env& env) : env_(&env) {}
+    /// The loop drives `env`, which must outlive it and must not be reset between `run` and
+    /// `gradient`. Throws InvalidArgument for a `memory` that is not one of the enumerators.
+    explicit ClosedLoop(Env& env, ClosedLoopMemory memory = ClosedLoopMemory::store_states)
+        : env_(&env), memory_(memory) {
+        if (memory != ClosedLoopMemory::store_states && memory != ClosedLoopMemory::checkpoints)
+            detail::throw_invalid("ClosedLoop", "memory", static_cast<double>(static_cast<int>(memory)),
+                                  "ClosedLoopMemory::store_states or ClosedLoopMemory::checkpoints");
+    }
 
     /// Runs up to `steps` steps from the environment's current state with a_k = π(o_k) + ε_k
     /// (`exploration`: empty, or at least `steps` offsets, m/s²) and returns J = Σ γ^k r_k.
@@ -133,18 +156,27 @@ public:
         if (!env_->running()) throw std::logic_error("traad: ClosedLoop::run: no episode is running (reset first)");
         gamma_ = gamma;
         recorded_ = 0;
+        interval_ = memory_ == ClosedLoopMemory::store_states ? steps : ceil_sqrt(steps);
+        checkpoints_used_ = 0;
+        if (memory_ == ClosedLoopMemory::checkpoints) actions_.resize(steps);
         double J = 0.0, discount = 1.0;
         for (std::size_t k = 0; k < steps && env_->running(); ++k) {
-            // Records are reused from run to run: their vectors keep their capacity.
-            if (recorded_ == records_.size()) records_.emplace_back();
-            Record& rec = records_[recorded_++];
-            rec.state = env_->state();
-            rec.noise = env_->noise();
-            rec.k = env_->total_steps();
-            rec.previous_command = env_->previous_command();
-            rec.observation = env_->last().observation;  // o_k
-            rec.action = policy.action(rec.observation) + (exploration.empty() ? 0.0 : exploration[k]);
-            J += discount * env_->step(rec.action).reward;
+            const double a = policy.action(env_->last().observation) + (exploration.empty() ? 0.0 : exploration[k]);
+            if (memory_ == ClosedLoopMemory::store_states) {
+                // Records are reused from run to run: their vectors keep their capacity.
+                if (k == records_.size()) records_.emplace_back();
+                record_current(records_[k], a);
+            } else {
+                actions_[k] = a;
+                if (k % interval_ == 0) {
+                    if (checkpoints_used_ == checkpoints_.size()) checkpoints_.emplace_back();
+                    Checkpoint& cp = checkpoints_[checkpoints_used_++];
+                    record_current(cp.record, a);
+                    cp.random = env_->random();  // positioned after this step's noise
+                }
+            }
+            ++recorded_;
+            J += discount * env_->step(a).reward;
             discount *= gamma;
         }
         return J;
@@ -152,6 +184,18 @@ public:
 
     /// Steps recorded by the last `run` (fewer than asked when the episode ended).
     std::size_t steps() const noexcept { return recorded_; }
+    ClosedLoopMemory memory() const noexcept { return memory_; }
+    /// Steps between checkpoints in the last run (⌈√T⌉ with checkpoints; T when every state is stored).
+    std::size_t checkpoint_interval() const noexcept { return interval_; }
+    /// Bytes the recording holds (records, checkpoints, actions; their capacity).
+    std::size_t recording_bytes() const noexcept {
+        std::size_t bytes = records_.capacity() * sizeof(Record) + segment_.capacity() * sizeof(Record) +
+                            checkpoints_.capacity() * sizeof(Checkpoint) + actions_.capacity() * sizeof(double);
+        for (const Record& r : records_) bytes += heap_bytes(r);
+        for (const Record& r : segment_) bytes += heap_bytes(r);
+        for (const Checkpoint& cp : checkpoints_) bytes += heap_bytes(cp.record);
+        return bytes;
+    }
 
     /// Adds ∂J/∂θ of the last `run` into `gradient` (policy.parameter_count() values). The
     /// policy must be the one `run` used. Throws InvalidArgument for a wrong size,
@@ -162,20 +206,30 @@ public:
         if (static_cast<std::size_t>(gradient.size()) != policy.parameter_count())
             detail::throw_invalid("ClosedLoop::gradient", "gradient.size()", static_cast<double>(gradient.size()),
                                   std::to_string(policy.parameter_count()) + " (the policy's parameters)");
-        const std::size_t n = records_.front().state.size();
-        const std::size_t o = records_.front().observation.size();
-        lambda_.assign(2 * n, 0.0);  // ∂J/∂s_{k+1}: x then v
-        double mu = 0.0;             // ∂J/∂u_k
-        g_obs_.assign(o, 0.0);       // ∂J/∂o_{k+1}
-        g_inputs_.assign(2 * n + 2, 0.0);
-        g_policy_obs_.assign(o, 0.0);
-        for (std::size_t k = recorded_; k-- > 0;) {
-            step_vjp(records_[k], std::pow(gamma_, static_cast<double>(k)), mu);
-            const double g_action = g_inputs_[2 * n];
-            policy.vjp(records_[k].observation, g_action, g_policy_obs_, gradient);
-            std::copy(g_inputs_.begin(), g_inputs_.begin() + static_cast<std::ptrdiff_t>(2 * n), lambda_.begin());
-            mu = g_inputs_[2 * n + 1];
-            g_obs_ = g_policy_obs_;
+        const std::size_t n = env_->settings().vehicles;
+        lambda_.resize(n);  // ∂J/∂s_{k+1}
+        std::fill(lambda_.x.begin(), lambda_.x.end(), 0.0);
+        std::fill(lambda_.v.begin(), lambda_.v.end(), 0.0);
+        double mu = 0.0;                                 // ∂J/∂u_k
+        g_obs_.assign(env_->observation_size(), 0.0);    // ∂J/∂o_{k+1}
+        g_policy_obs_.assign(g_obs_.size(), 0.0);
+        const auto backward = [&](const Record& rec, std::size_t k) {
+            adjoint_.apply(*env_, rec.state, rec.action, rec.previous_command, rec.noise, rec.k,
+                           std::pow(gamma_, static_cast<double>(k)), lambda_, mu, g_obs_);
+            policy.vjp(rec.observation, adjoint_.d_action(), g_policy_obs_, gradient);
+            lambda_ = adjoint_.d_state();
+            mu = adjoint_.d_previous_command();
+            std::swap(g_obs_, g_policy_obs_);
+        };
+        if (memory_ == ClosedLoopMemory::store_states) {
+            for (std::size_t k = recorded_; k-- > 0;) backward(records_[k], k);
+            return;
+        }
+        for (std::size_t j = checkpoints_used_; j-- > 0;) {
+            const std::size_t first = j * interval_;
+            const std::size_t count = std::min(interval_, recorded_ - first);
+            recompute_segment(checkpoints_[j], first, count);
+            for (std::size_t m = count; m-- > 0;) backward(segment_[m], first + m);
         }
     }
 
@@ -188,42 +242,67 @@ private:
         double previous_command = 0.0;
         double action = 0.0;
     };
+    struct Checkpoint {
+        Record record;
+        EnvRandom random;  // the environment's generator after the record's noise was drawn
+    };
 
-    // g_inputs_ = (λ, μ, w, g_obs_) · ∂F/∂(x, v, a, u_prev) at `rec`, w = γ^k, by dual passes.
-    void step_vjp(const Record& rec, double w, double mu) {
-        const std::size_t n = rec.state.size();
-        const std::size_t inputs = 2 * n + 2;
-        dual_state_.resize(n);
-        for (std::size_t first = 0; first < inputs; first += chunk) {
-            const auto seeded = [&](std::size_t j, double value) {
-                D d(value);
-                if (j >= first && j < first + chunk) d.d[j - first] = 1.0;
-                return d;
-            };
-            for (std::size_t i = 0; i < n; ++i) {
-                dual_state_.x[i] = seeded(i, rec.state.x[i]);
-                dual_state_.v[i] = seeded(n + i, rec.state.v[i]);
-            }
-            const D a = seeded(2 * n, rec.action);
-            const D previous = seeded(2 * n + 1, rec.previous_command);
-            env_->transition_from(dual_state_, a, previous, rec.noise, rec.k, transition_);
-            for (int d = 0; d < chunk && first + static_cast<std::size_t>(d) < inputs; ++d) {
-                double sum = w * transition_.reward.d[d] + mu * transition_.command.d[d];
-                for (std::size_t i = 0; i < n; ++i)
-                    sum += lambda_[i] * transition_.state.x[i].d[d] + lambda_[n + i] * transition_.state.v[i].d[d];
-                for (std::size_t m = 0; m < g_obs_.size(); ++m) sum += g_obs_[m] * transition_.observation[m].d[d];
-                g_inputs_[first + static_cast<std::size_t>(d)] = sum;
-            }
+    static std::size_t ceil_sqrt(std::size_t t) {
+        auto c = static_cast<std::size_t>(std::sqrt(static_cast<double>(t)));
+        while (c * c < t) ++c;
+        while (c > 1 && (c - 1) * (c - 1) >= t) --c;
+        return c;
+    }
+    static std::size_t heap_bytes(const Record& r) {
+        return (r.state.x.capacity() + r.state.v.capacity() + r.noise.capacity() + r.observation.capacity()) *
+               sizeof(double);
+    }
+
+    // The environment's current step (before it is taken) with action a.
+    void record_current(Record& rec, double a) const {
+        rec.state = env_->state();
+        rec.noise = env_->noise();
+        rec.k = env_->total_steps();
+        rec.previous_command = env_->previous_command();
+        rec.observation = env_->last().observation;  // o_k
+        rec.action = a;
+    }
+
+    // segment_[0 … count) = the records of steps first … first + count − 1 of the run, from the
+    // checkpoint at `first`: the same transitions (`transition_from` = `step`, bit for bit) and
+    // the same noise (`draw_noise` from the generator the checkpoint copied) as the run's.
+    void recompute_segment(const Checkpoint& cp, std::size_t first, std::size_t count) {
+        if (segment_.size() < count) segment_.resize(count);
+        segment_[0] = cp.record;
+        random_ = cp.random;
+        for (std::size_t m = 1; m < count; ++m) {
+            const Record& from = segment_[m - 1];
+            Record& rec = segment_[m];
+            env_->transition_from(from.state, from.action, from.previous_command, from.noise, from.k, transition_);
+            rec.state = transition_.state;
+            env_->draw_noise(random_, rec.noise);
+            rec.k = from.k + 1;
+            rec.previous_command = transition_.command;
+            rec.observation = transition_.observation;
+            rec.action = actions_[first + m];
         }
     }
 
     Env* env_;
+    ClosedLoopMemory memory_;
     double gamma_ = 1.0;
-    std::vector<Record> records_;  // records_[0 … recorded_) are the last run's
     std::size_t recorded_ = 0;
-    TrafficState<D> dual_state_;
-    typename Env::template Transition<D> transition_;
-    std::vector<double> lambda_, g_obs_, g_inputs_, g_policy_obs_;
+    std::size_t interval_ = 1;
+    std::vector<Record> records_;          // store_states: every step of the last run
+    std::vector<Checkpoint> checkpoints_;  // checkpoints: steps 0, c, 2c, … (checkpoints_used_ of them)
+    std::size_t checkpoints_used_ = 0;
+    std::vector<double> actions_;          // checkpoints: a_k of every step
+    std::vector<Record> segment_;          // checkpoints: the recomputed steps of one segment
+    EnvRandom random_;
+    typename Env::template Transition<double> transition_;
+    TransitionAdjoint<Env> adjoint_;
+    TrafficState<double> lambda_;
+    std::vector<double> g_obs_, g_policy_obs_;
 };
 
 }  // namespace traad

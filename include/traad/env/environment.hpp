@@ -30,6 +30,12 @@
 /// | `sc.observation_size()`                  | length of the observation                                  |
 /// | `sc.observe(road, s, t, leaders, c, out)`| writes the observation of state s (leaders of s at time t, |
 /// |                                          | controlled vehicle c) into `std::span<S> out`, any scalar S|
+///
+/// `ObservationAdjoint` (optional; `ClosedLoop`'s backward step needs it): the scenario's
+/// hand-derived vector-Jacobian product of `observe`,
+/// `sc.observe_vjp(road, s, t, leaders, c, g, g_state, g_leaders)` adds g · ∂o/∂s into the
+/// `TrafficState<double>` g_state and g · ∂o/∂(spacing, v_lead) into the `LeadersAdjoint`
+/// g_leaders (O values of g; the leaders' part reaches the state by `add_leaders_adjoint`).
 
 #include <cmath>
 #include <concepts>
@@ -170,5 +176,14 @@ concept Scenario = requires(const Sc& sc, EnvRandom& rng, const typename Sc::Roa
     { sc.observation_size() } -> std::convertible_to<std::size_t>;
     sc.observe(road, s, 0.0, leaders, std::size_t{0}, out);
 };
+
+/// A scenario with the observation's VJP `observe_vjp` (file comment).
+template <class Sc>
+concept ObservationAdjoint =
+    Scenario<Sc> && requires(const Sc& sc, const typename Sc::Road& road, const TrafficState<double>& s,
+                             const Leaders<double>& leaders, std::span<const double> g, TrafficState<double>& g_state,
+                             LeadersAdjoint& g_leaders) {
+        sc.observe_vjp(road, s, 0.0, leaders, std::size_t{0}, g, g_state, g_leaders);
+    };
 
 }  // namespace traad

@@ -104,6 +104,18 @@ struct FigureEightScenario {
             out[n + i] = along / length;
         }
     }
+
+    /// g · ∂o/∂s of `observe`: ∂o_i/∂v_i = 1/30, ∂o_{N+i}/∂x_i = 1/ℓ (∂x̂/∂x = 1), added into
+    /// g_state; the observation does not read the leaders.
+    void observe_vjp(const Road& r, const TrafficState<double>& s, double, const Leaders<double>&, std::size_t,
+                     std::span<const double> g, TrafficState<double>& g_state, LeadersAdjoint&) const {
+        const std::size_t n = s.size();
+        const double length = r.length();
+        for (std::size_t i = 0; i < n; ++i) {
+            g_state.v[i] += g[i] / speed_scale;
+            g_state.x[i] += g[n + i] / length;
+        }
+    }
 };
 
 /// FLOW's figure-eight environment over `Road`; the reward and the fuel model are choices.

@@ -118,6 +118,15 @@ struct LaneScenario {
         out[1] = (leaders.v_lead[c] - v) / speed_scale;
         out[2] = leaders.spacing[c] / spacing_scale;
     }
+
+    /// g · ∂o/∂(s, leaders) of `observe`: ∂o/∂v_c = [1, −1, 0]/v_s, ∂o/∂v_lead = [0, 1, 0]/v_s,
+    /// ∂o/∂spacing = [0, 0, 1/100 m] (v_s the speed scale), added into g_state and g_leaders.
+    void observe_vjp(const Road&, const TrafficState<double>&, double, const Leaders<double>&, std::size_t c,
+                     std::span<const double> g, TrafficState<double>& g_state, LeadersAdjoint& g_leaders) const {
+        g_state.v[c] += (g[0] - g[1]) / speed_scale;
+        g_leaders.v_lead[c] += g[1] / speed_scale;
+        g_leaders.spacing[c] += g[2] / spacing_scale;
+    }
 };
 
 /// The open-lane platoon environment; the reward and the fuel model (for `StepInfo::fuel`) are choices.

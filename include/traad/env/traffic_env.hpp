@@ -64,6 +64,7 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -300,12 +301,49 @@ public:
         if (!std::isfinite(value_of(a))) detail::throw_invalid(who, "action", value_of(a), "a finite acceleration in m/s^2");
         const std::size_t c = settings_.controlled;
         road_->leaders(s, time_of(k), out.start_leaders);
-        const S gap = out.start_leaders.spacing[c] - length();
-        const S expert = idm_.acceleration(s.v[c], out.start_leaders.v_lead[c], gap);
-        const S safe = settings_.safe_speed.enabled ? S(safe_model_.safe_speed(gap, out.start_leaders.v_lead[c], settings_.dt))
-                                                    : S(std::numeric_limits<double>::infinity());
+        const auto [expert, safe] = expert_and_safe_speed(s.v[c], out.start_leaders.spacing[c], out.start_leaders.v_lead[c]);
         advance(StepStart<S>{s, out.start_leaders, expert, safe, noise, k}, a, /*expert_drives=*/false, out);
         finish_transition(previous, k + 1, out);
+    }
+
+    /// The controlled vehicle's part of a step, for a scalar S (`controlled_step`).
+    template <class S>
+    struct ControlledStep {
+        S action;     ///< ã = clip(a, low, high), m/s²
+        S command;    ///< u (clip, gate, cap), m/s²
+        S x;          ///< x'_c, m
+        S v;          ///< v'_c, m/s
+        bool gated;   ///< ũ = a_e
+        bool capped;  ///< u = (v_safe − v_c)/dt
+    };
+
+    /// The controlled vehicle's step from its position x and speed v, the spacing to its leader
+    /// and the leader's speed (the road's leaders of the state the step starts from) and the
+    /// action a, for any scalar S: a_e and v_safe are recomputed from (v, spacing, v_lead), then
+    /// the clip, the gate, the cap and the integrator's update — the code `transition_from` runs
+    /// for vehicle c. With duals it gives ∂(ã, u, x'_c, v'_c)/∂(x, v, spacing, v_lead, a): the
+    /// controlled vehicle's row of the closed loop's backward step (env/transition_adjoint.hpp).
+    template <class S>
+    ControlledStep<S> controlled_step(const S& x, const S& v, const S& spacing, const S& v_lead, const S& a) const {
+        const auto [expert, safe] = expert_and_safe_speed(v, spacing, v_lead);
+        return controlled_update(x, v, spacing, v_lead, expert, safe, a, /*expert_drives=*/false);
+    }
+
+    /// The humans' (and the safety expert's) car-following model.
+    const Idm<double>& idm() const noexcept { return idm_; }
+
+    /// The environment's generator as it stands: `noise()` was drawn from it, the next step's
+    /// noise will be (`draw_noise`). A copy replays the noise of the steps that follow.
+    const EnvRandom& random() const noexcept { return rng_; }
+    /// One step's humans' noise drawn from `rng` as the environment draws it before every step
+    /// (N values, m/s²: √dt σ Z for each human in vehicle order, 0 for the controlled vehicle).
+    void draw_noise(EnvRandom& rng, std::vector<double>& out) const {
+        const std::size_t n = settings_.vehicles;
+        const std::size_t c = settings_.controlled;
+        out.assign(n, 0.0);
+        if (noise_scale_ > 0.0)
+            for (std::size_t i = 0; i < n; ++i)
+                if (i != c) out[i] = noise_scale_ * rng.normal();
     }
 
     /// The humans' noise of the coming step (N values, m/s²; 0 for the controlled vehicle).
@@ -347,16 +385,6 @@ public:
     const Fuel& fuel() const noexcept { return fuel_; }
 
 private:
-    template <class S>
-    struct ControlledUpdate {
-        S action;   // ã
-        S command;  // u
-        S x;
-        S v;
-        bool gated;
-        bool capped;
-    };
-
     static Sc validated(Sc scenario) {
         scenario.validate();
         validate(scenario.settings(), "TrafficEnv: scenario settings");
@@ -387,22 +415,36 @@ private:
 
     StepStart<double> current() const { return {state_, leaders_, expert_, safe_speed_, noise_, total_steps_}; }
 
+    // a_e and v_safe (+∞ without the safe-speed layer) of the controlled vehicle, any scalar.
+    template <class Sx>
+    std::pair<Sx, Sx> expert_and_safe_speed(const Sx& v, const Sx& spacing, const Sx& v_lead) const {
+        const Sx gap = spacing - length();
+        const Sx expert = idm_.acceleration(v, v_lead, gap);
+        const Sx safe = settings_.safe_speed.enabled ? Sx(safe_model_.safe_speed(gap, v_lead, settings_.dt))
+                                                     : Sx(std::numeric_limits<double>::infinity());
+        return {expert, safe};
+    }
+
     // ã, the command u (clip, gate, cap) and the controlled vehicle's update, for any scalars
     // (S: the result's, Sx: the starting state's, double or S).
     template <class S, class Sx>
-    ControlledUpdate<S> controlled_update(const StepStart<Sx>& from, const S& a, bool expert_drives) const {
+    ControlledStep<S> controlled_update(const StepStart<Sx>& from, const S& a, bool expert_drives) const {
         const std::size_t c = settings_.controlled;
-        const bool gated =
-            expert_drives || (settings_.gating.enabled && value_of(from.expert) < settings_.gating.threshold);
+        return controlled_update(from.state.x[c], from.state.v[c], from.leaders.spacing[c], from.leaders.v_lead[c],
+                                 from.expert, from.safe_speed, a, expert_drives);
+    }
+    template <class S, class Sx>
+    ControlledStep<S> controlled_update(const Sx& x, const Sx& v, const Sx& spacing, const Sx& v_lead,
+                                        const Sx& expert, const Sx& safe_speed, const S& a, bool expert_drives) const {
+        const bool gated = expert_drives || (settings_.gating.enabled && value_of(expert) < settings_.gating.threshold);
         const S clipped = detail::clip_action(a, settings_.action.low, settings_.action.high);
-        const S chosen = gated ? S(from.expert) : clipped;
+        const S chosen = gated ? S(expert) : clipped;
         // The cap (v_safe − v_c)/dt is +∞ without the layer; a tie keeps the chosen command.
-        const S cap = (S(from.safe_speed) - S(from.state.v[c])) / settings_.dt;
+        const S cap = (S(safe_speed) - S(v)) / settings_.dt;
         const bool capped = value_of(cap) < value_of(chosen);
         const S u = capped ? cap : chosen;
         const detail::CommandKernel<S> kernel{length(), u};
-        const auto next = euler_.vehicle_step(kernel, S(from.state.x[c]), S(from.state.v[c]),
-                                              S(from.leaders.spacing[c]), S(from.leaders.v_lead[c]));
+        const auto next = euler_.vehicle_step(kernel, S(x), S(v), S(spacing), S(v_lead));
         return {clipped, u, next.x, next.v, gated, capped};
     }
 
@@ -509,16 +551,9 @@ private:
     // Draws the humans' noise for the coming step and evaluates the expert and the safe speed at
     // the current state.
     void begin_step() {
-        const std::size_t n = state_.size();
         const std::size_t c = settings_.controlled;
-        noise_.assign(n, 0.0);
-        if (noise_scale_ > 0.0)
-            for (std::size_t i = 0; i < n; ++i)
-                if (i != c) noise_[i] = noise_scale_ * rng_.normal();
-        expert_ = idm_.acceleration(state_.v[c], leaders_.v_lead[c], leaders_.spacing[c] - length());
-        safe_speed_ = settings_.safe_speed.enabled
-                          ? safe_model_.safe_speed(leaders_.spacing[c] - length(), leaders_.v_lead[c], settings_.dt)
-                          : std::numeric_limits<double>::infinity();
+        draw_noise(rng_, noise_);
+        std::tie(expert_, safe_speed_) = expert_and_safe_speed(state_.v[c], leaders_.spacing[c], leaders_.v_lead[c]);
     }
 
     void write_reset_result() {

@@ -71,4 +71,42 @@ inline void leaders_along(const Leaders<double>& l, const TrafficState<double>& 
     }
 }
 
+/// Adjoints of the spacings and leader speeds of a `Leaders<double>`: ∂J/∂spacing_i, ∂J/∂v_lead_i.
+struct LeadersAdjoint {
+    std::vector<double> spacing;
+    std::vector<double> v_lead;
+
+    /// N vehicles, all 0; keeps capacity, so a reused adjoint does not allocate.
+    void reset(std::size_t n) {
+        spacing.assign(n, 0.0);
+        v_lead.assign(n, 0.0);
+    }
+};
+
+/// The transpose of `leaders_along`: adds g · ∂(spacing, v_lead)/∂s of the leaders `l` into the
+/// state adjoint `out` (x part, v part), by the contract (file comment),
+///
+///     leader j in the state   out.x_j += g_spacing_i,  out.x_i −= g_spacing_i,  out.v_j += g_v_lead_i
+///     outside the state       out.x_i −= g_spacing_i
+///     free road (spacing +∞)  out.v_i += g_v_lead_i
+///
+/// so that ⟨g, leaders_along(t)⟩ = ⟨add_leaders_adjoint(g), t⟩ for every tangent t. O(N); `out`
+/// must hold N vehicles.
+inline void add_leaders_adjoint(const Leaders<double>& l, const LeadersAdjoint& g, TrafficState<double>& out) {
+    const std::size_t n = l.size();
+    for (std::size_t i = 0; i < n; ++i) {
+        const int j = l.index[i];
+        if (j != Leaders<double>::no_leader) {
+            const auto k = static_cast<std::size_t>(j);
+            out.x[k] += g.spacing[i];
+            out.x[i] -= g.spacing[i];
+            out.v[k] += g.v_lead[i];
+        } else if (std::isfinite(l.spacing[i])) {
+            out.x[i] -= g.spacing[i];
+        } else {
+            out.v[i] += g.v_lead[i];
+        }
+    }
+}
+
 }  // namespace traad
