@@ -425,6 +425,49 @@ def training_section(path: pathlib.Path) -> list[str]:
     return out
 
 
+def closed_loop_section(path: pathlib.Path) -> list[str]:
+    """One closed-loop step forward and in reverse, and the memory modes (bench/closed_loop.cpp)."""
+    data = json.loads(path.read_text())
+    ctx = data["context"]
+    ns, counters = {}, {}
+    for b in data["benchmarks"]:
+        if b.get("run_type", "iteration") != "iteration":
+            continue
+        scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}[b["time_unit"]]
+        ns[b["name"]] = b["real_time"] * scale
+        counters[b["name"]] = b
+    load = ctx.get("load_avg", [])
+    out = ["## Closed-loop gradient (`bench/closed_loop.cpp`)", "",
+           "`ClosedLoop::run` of 64 steps against `ClosedLoop::gradient` of the same 64 steps on FLOW's ring",
+           "at its density (11.8 m per vehicle), gate on, a linear policy; per closed-loop step. The",
+           "reverse step is `TransitionAdjoint` (O(N)); the target is reverse <= 3x forward.", "",
+           "| N | forward step | reverse step | reverse / forward | reverse with checkpoints | checkpoints / forward |",
+           "|---|---|---|---|---|---|"]
+    for n in (22, 1000):
+        f = ns.get(f"closed_loop_forward/{n}/real_time")
+        r = ns.get(f"closed_loop_reverse/{n}/real_time")
+        c = ns.get(f"closed_loop_reverse_checkpoints/{n}/real_time")
+        if f is None or r is None:
+            continue
+        per = 64.0
+        cells = [fmt(f / per), fmt(r / per), f"{r / f:.2f}"]
+        cells += [fmt(c / per), f"{c / f:.2f}"] if c is not None else ["—", "—"]
+        out.append(f"| {n} | " + " | ".join(cells) + " |")
+    out += ["", "Memory of one run and its gradient (`closed_loop_memory/N/T/mode`, run once each in its own",
+            "process, so max RSS is that run's peak):", "",
+            "| N | T | memory | recording | max RSS | run + gradient |", "|---|---|---|---|---|---|"]
+    for name, b in counters.items():
+        if not name.startswith("closed_loop_memory/"):
+            continue
+        _, n, t, mode = name.split("/")[:4]
+        label = "states stored" if mode == "0" else "checkpoints (⌈√T⌉)"
+        out.append(f"| {n} | {t} | {label} | {b['recording_MiB']:.1f} MiB | {b['max_rss_MiB']:.1f} MiB | "
+                   f"{fmt(b['real_time'] * {'ns': 1.0, 'us': 1e3, 'ms': 1e6, 's': 1e9}[b['time_unit']])} |")
+    out += ["", f"Run at {ctx.get('date', '?')}, commit {ctx.get('commit', '?')}, load average "
+            + (", ".join(f"{x:.2f}" for x in load) if load else "?") + " (1, 5, 15 min; 2 cores shared)."]
+    return out
+
+
 def main() -> None:
     results = pathlib.Path(sys.argv[1])
     dst = pathlib.Path(sys.argv[2])
@@ -492,6 +535,9 @@ def main() -> None:
     training = results / "training_throughput.json"
     if training.exists():
         lines += [""] + training_section(training)
+    closed = results / "closed_loop.json"
+    if closed.exists():
+        lines += [""] + closed_loop_section(closed)
     dst.write_text("\n".join(lines) + "\n")
     print(f"wrote {dst}")
 

@@ -11,6 +11,7 @@ mkdir -p "$results"
 min_time=${BENCH_MIN_TIME:-0.3}
 [ "${BENCH_QUICK:-0}" = 1 ] && min_time=0.05
 
+commit=$(git -C "$here/.." rev-parse --short HEAD 2>/dev/null || echo unknown)
 lscpu | sed -n 's/^Model name: *//p' | head -1 > "$results/machine.txt"
 nproc >> "$results/machine.txt"
 
@@ -22,9 +23,32 @@ for exe in "$build"/bench/*; do
   repetitions=1
   [ "$name" = env_step ] && repetitions=5
   [ "$name" = forward_throughput ] && repetitions=3
+  # closed_loop: the timed steps here, its memory runs below, each in its own process (max RSS
+  # is a process's peak), merged into one JSON.
+  filter="."
+  [ "$name" = closed_loop ] && filter="^closed_loop_(forward|reverse)"
   echo "== $name (min time ${min_time} s, ${repetitions} repetition(s))"
   "$exe" --benchmark_min_time="$min_time" --benchmark_repetitions="$repetitions" \
+    --benchmark_filter="$filter" --benchmark_context=commit="$commit" \
     --benchmark_out="$results/$name.json" --benchmark_out_format=json
+  if [ "$name" = closed_loop ]; then
+    parts=()
+    for run in 10000/1000/0 10000/1000/1 10000/10000/1; do
+      part="$results/closed_loop_memory_${run//\//_}.json"
+      "$exe" --benchmark_filter="^closed_loop_memory/$run/" --benchmark_context=commit="$commit" \
+        --benchmark_out="$part" --benchmark_out_format=json
+      parts+=("$part")
+    done
+    python3 - "$results/$name.json" "${parts[@]}" <<'MERGE'
+import json, pathlib, sys
+out = pathlib.Path(sys.argv[1])
+data = json.loads(out.read_text())
+for part in sys.argv[2:]:
+    data["benchmarks"] += json.loads(pathlib.Path(part).read_text())["benchmarks"]
+    pathlib.Path(part).unlink()
+out.write_text(json.dumps(data, indent=2))
+MERGE
+  fi
 done
 
 # The paper's own baseline: PyTorch autograd on the same step (python3-torch, installed by

@@ -1,5 +1,6 @@
 // A steady-state environment step reuses its buffers: no heap allocation once the first steps
-// have sized them. Counts calls of the global operator new (replaced for this test executable).
+// have sized them; nor does a warm ClosedLoop's run and backward pass, in both memory modes.
+// Counts calls of the global operator new (replaced for this test executable).
 
 #include <doctest/doctest.h>
 
@@ -9,6 +10,9 @@
 #include <cstdlib>
 #include <new>
 
+#include <Eigen/Core>
+
+#include <traad/env/closed_loop.hpp>
 #include <traad/env/figure_eight_env.hpp>
 #include <traad/env/lane_env.hpp>
 #include <traad/env/ring_env.hpp>
@@ -65,6 +69,41 @@ TEST_CASE("Steady-state steps do not allocate (ring, lane, figure-eight loop and
     traad::FigureEightEnv<traad::FigureEight> real{crossing};
     real.reset(5);
     CHECK(allocations_per_episode_part(real, 3, 200) == 0);
+}
+
+namespace {
+
+// Allocations of a second run and gradient of `steps` steps after a first one sized the buffers.
+template <class Env>
+std::size_t closed_loop_allocations(Env& env, traad::ClosedLoopMemory memory, std::size_t steps) {
+    const traad::LinearPolicy policy{Eigen::VectorXd::Constant(static_cast<Eigen::Index>(env.observation_size() + 1), 0.05)};
+    traad::ClosedLoop<Env> loop{env, memory};
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(policy.parameter_count()));
+    loop.run(policy, steps, 0.99);
+    loop.gradient(policy, g);
+    const std::size_t before = allocations.load();
+    loop.run(policy, steps, 0.99);
+    loop.gradient(policy, g);
+    return allocations.load() - before;
+}
+
+}  // namespace
+
+TEST_CASE("A warm ClosedLoop's run and gradient do not allocate (ring, figure-eight; both memory modes)") {
+    traad::RingScenario ring;
+    ring.env.warmup_steps = 50;
+    ring.env.gating = {true, 0.0};
+    traad::RingEnv<> r{ring};
+    r.reset(1);
+    CHECK(closed_loop_allocations(r, traad::ClosedLoopMemory::store_states, 100) == 0);
+    CHECK(closed_loop_allocations(r, traad::ClosedLoopMemory::checkpoints, 100) == 0);
+
+    traad::FigureEightScenario<traad::FigureEight> crossing{traad::FigureEight{}};
+    crossing.env.gating = {true, 0.0};
+    traad::FigureEightEnv<traad::FigureEight> eight{crossing};
+    eight.reset(5);
+    CHECK(closed_loop_allocations(eight, traad::ClosedLoopMemory::store_states, 100) == 0);
+    CHECK(closed_loop_allocations(eight, traad::ClosedLoopMemory::checkpoints, 100) == 0);
 }
 
 TEST_CASE("The counter sees allocations (the test above could fail)") {

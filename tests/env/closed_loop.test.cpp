@@ -170,12 +170,11 @@ TEST_CASE("ClosedLoop with an MLP policy: reverse mode = central differences of 
 }
 
 TEST_CASE("ClosedLoop with an MLP policy: reverse mode = the dense-dual recursion") {
-    traad::RingScenario sc;
-    sc.env.gating = {true, 0.0};
-    traad::RingEnv<> start{sc};
+    traad::RingEnv<> start{};  // no gate: ∂u/∂a ≠ 0 in every step, the gradient runs through the states
     start.reset(21);
     const traad::DeterministicPolicy policy{small_mlp_policy()};
-    check_close(closed_loop_gradient(start, policy, 60, 0.99), reference_gradient(start, policy, 60, 0.99), 1e-9);
+    const Eigen::VectorXd reference = reference_gradient(start, policy, 100, 0.99);
+    check_close(closed_loop_gradient(start, policy, 100, 0.99), reference, 1e-9);
 }
 
 TEST_CASE("TransitionAdjoint on the ring = dense duals: gate, clip and seam; then the safe-speed cap") {

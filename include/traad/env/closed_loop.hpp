@@ -33,7 +33,7 @@
 /// (`EnvRandom`, 2.5 KB) and all T actions; `gradient` recomputes each segment of c steps from
 /// its checkpoint (`transition_from`, which is `step` bit for bit, and `draw_noise`, which
 /// replays the noise) into a buffer of c records and runs the backward over it: about 2 √T
-/// records plus 8 T bytes (49 MB at N = T = 10⁴), one extra double step per step, and the same
+/// records plus 8 T bytes (48.4 MB at N = T = 10⁴), one extra double step per step, and the same
 /// gradient bit for bit (docs/environments.md has the measured numbers).
 ///
 /// A policy is a `DifferentiablePolicy` (below); `LinearPolicy` is a = wᵀo + b.
