@@ -429,29 +429,31 @@ def closed_loop_section(path: pathlib.Path) -> list[str]:
     """One closed-loop step forward and in reverse, and the memory modes (bench/closed_loop.cpp)."""
     data = json.loads(path.read_text())
     ctx = data["context"]
-    ns, counters = {}, {}
+    ns, cpu, counters = {}, {}, {}
     for b in data["benchmarks"]:
         if b.get("run_type", "iteration") != "iteration":
             continue
         scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}[b["time_unit"]]
         ns[b["name"]] = b["real_time"] * scale
+        cpu[b["name"]] = b["cpu_time"] * scale
         counters[b["name"]] = b
     load = ctx.get("load_avg", [])
     out = ["## Closed-loop gradient (`bench/closed_loop.cpp`)", "",
            "`ClosedLoop::run` of 64 steps against `ClosedLoop::gradient` of the same 64 steps on FLOW's ring",
            "at its density (11.8 m per vehicle), gate on, a linear policy; per closed-loop step. The",
-           "reverse step is `TransitionAdjoint` (O(N)); the target is reverse <= 3x forward.", "",
+           "reverse step is `TransitionAdjoint` (O(N)); the target is reverse <= 3x forward. Wall time;",
+           "the ratios of CPU time in brackets (the machine is shared, see the load below).", "",
            "| N | forward step | reverse step | reverse / forward | reverse with checkpoints | checkpoints / forward |",
            "|---|---|---|---|---|---|"]
     for n in (22, 1000):
-        f = ns.get(f"closed_loop_forward/{n}/real_time")
-        r = ns.get(f"closed_loop_reverse/{n}/real_time")
-        c = ns.get(f"closed_loop_reverse_checkpoints/{n}/real_time")
+        key = {m: f"closed_loop_{m}/{n}/real_time" for m in ("forward", "reverse", "reverse_checkpoints")}
+        f, r, c = (ns.get(key[m]) for m in ("forward", "reverse", "reverse_checkpoints"))
         if f is None or r is None:
             continue
         per = 64.0
-        cells = [fmt(f / per), fmt(r / per), f"{r / f:.2f}"]
-        cells += [fmt(c / per), f"{c / f:.2f}"] if c is not None else ["—", "—"]
+        cpu_ratio = lambda m: cpu[key[m]] / cpu[key["forward"]]
+        cells = [fmt(f / per), fmt(r / per), f"{r / f:.2f} ({cpu_ratio('reverse'):.2f})"]
+        cells += [fmt(c / per), f"{c / f:.2f} ({cpu_ratio('reverse_checkpoints'):.2f})"] if c is not None else ["—", "—"]
         out.append(f"| {n} | " + " | ".join(cells) + " |")
     out += ["", "Memory of one run and its gradient (`closed_loop_memory/N/T/mode`, run once each in its own",
             "process, so max RSS is that run's peak):", "",
