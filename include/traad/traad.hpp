@@ -22,6 +22,7 @@
 #include "traad/env/lane_env.hpp"
 #include "traad/env/ring_env.hpp"
 #include "traad/env/traffic_env.hpp"
+#include "traad/env/transition_adjoint.hpp"
 #include "traad/env/vector_env.hpp"
 #include "traad/integrators/ballistic.hpp"
 #include "traad/integrators/explicit_euler.hpp"
