@@ -25,7 +25,7 @@
 
 #include <traad/autodiff/dual.hpp>
 #include <traad/env/closed_loop.hpp>
-#include <traad/env/random.hpp>
+#include <traad/core/random.hpp>
 #include <traad/env/transition_adjoint.hpp>
 
 namespace closed_loop_checks {

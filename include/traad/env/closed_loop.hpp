@@ -65,7 +65,7 @@
 
 #include "traad/core/errors.hpp"
 #include "traad/core/state.hpp"
-#include "traad/env/random.hpp"
+#include "traad/core/random.hpp"
 #include "traad/env/transition_adjoint.hpp"
 
 namespace traad {
