@@ -156,6 +156,7 @@ public:
         if (!env_->running()) throw std::logic_error("traad: ClosedLoop::run: no episode is running (reset first)");
         gamma_ = gamma;
         recorded_ = 0;
+        rewards_.clear();  // keeps its capacity
         interval_ = memory_ == ClosedLoopMemory::store_states ? steps : ceil_sqrt(steps);
         checkpoints_used_ = 0;
         if (memory_ == ClosedLoopMemory::checkpoints) actions_.resize(steps);
@@ -176,7 +177,8 @@ public:
                 }
             }
             ++recorded_;
-            J += discount * env_->step(a).reward;
+            rewards_.push_back(env_->step(a).reward);
+            J += discount * rewards_.back();
             discount *= gamma;
         }
         return J;
@@ -184,6 +186,15 @@ public:
 
     /// Steps recorded by the last `run` (fewer than asked when the episode ended).
     std::size_t steps() const noexcept { return recorded_; }
+    /// r_k of the last run's step k < steps().
+    double reward(std::size_t k) const { return rewards_.at(k); }
+    /// o_k of the last run's step k < steps() (o_T is the environment's `last()`); only with
+    /// `store_states` (std::logic_error with checkpoints, which keep every c-th only).
+    std::span<const double> observation(std::size_t k) const {
+        if (memory_ != ClosedLoopMemory::store_states)
+            throw std::logic_error("traad: ClosedLoop::observation: needs ClosedLoopMemory::store_states");
+        return records_.at(k).observation;
+    }
     ClosedLoopMemory memory() const noexcept { return memory_; }
     /// Steps between checkpoints in the last run (⌈√T⌉ with checkpoints; T when every state is stored).
     std::size_t checkpoint_interval() const noexcept { return interval_; }
@@ -198,20 +209,29 @@ public:
     }
 
     /// Adds ∂J/∂θ of the last `run` into `gradient` (policy.parameter_count() values). The
-    /// policy must be the one `run` used. Throws InvalidArgument for a wrong size,
+    /// policy must be the one `run` used. With `terminal_observation_gradient` (empty, or one
+    /// value per observation entry) the objective is J + gᵀo_T, o_T the observation after the
+    /// last step: a term c(o_T) of the caller (e.g. γ^T V(o_T), a critic's bootstrap) enters
+    /// through its gradient g = ∂c/∂o_T. Throws InvalidArgument for a wrong size,
     /// std::logic_error before any run.
     template <DifferentiablePolicy Policy>
-    void gradient(const Policy& policy, Eigen::Ref<Eigen::VectorXd> gradient) {
+    void gradient(const Policy& policy, Eigen::Ref<Eigen::VectorXd> gradient,
+                  std::span<const double> terminal_observation_gradient = {}) {
         if (recorded_ == 0) throw std::logic_error("traad: ClosedLoop::gradient: no run recorded");
         if (static_cast<std::size_t>(gradient.size()) != policy.parameter_count())
             detail::throw_invalid("ClosedLoop::gradient", "gradient.size()", static_cast<double>(gradient.size()),
                                   std::to_string(policy.parameter_count()) + " (the policy's parameters)");
+        if (!terminal_observation_gradient.empty() && terminal_observation_gradient.size() != env_->observation_size())
+            detail::throw_invalid("ClosedLoop::gradient", "terminal_observation_gradient.size()",
+                                  static_cast<double>(terminal_observation_gradient.size()),
+                                  "0 or the observation size " + std::to_string(env_->observation_size()));
         const std::size_t n = env_->settings().vehicles;
         lambda_.resize(n);  // ∂J/∂s_{k+1}
         std::fill(lambda_.x.begin(), lambda_.x.end(), 0.0);
         std::fill(lambda_.v.begin(), lambda_.v.end(), 0.0);
         double mu = 0.0;                                 // ∂J/∂u_k
-        g_obs_.assign(env_->observation_size(), 0.0);    // ∂J/∂o_{k+1}
+        g_obs_.assign(env_->observation_size(), 0.0);    // ∂J/∂o_{k+1}; ∂J/∂o_T = the caller's terminal gradient
+        std::copy(terminal_observation_gradient.begin(), terminal_observation_gradient.end(), g_obs_.begin());
         g_policy_obs_.assign(g_obs_.size(), 0.0);
         const auto backward = [&](const Record& rec, std::size_t k) {
             adjoint_.apply(*env_, rec.state, rec.action, rec.previous_command, rec.noise, rec.k,
@@ -297,6 +317,7 @@ private:
     std::vector<Checkpoint> checkpoints_;  // checkpoints: steps 0, c, 2c, … (checkpoints_used_ of them)
     std::size_t checkpoints_used_ = 0;
     std::vector<double> actions_;          // checkpoints: a_k of every step
+    std::vector<double> rewards_;          // r_k of every step
     std::vector<Record> segment_;          // checkpoints: the recomputed steps of one segment
     EnvRandom random_;
     typename Env::template Transition<double> transition_;

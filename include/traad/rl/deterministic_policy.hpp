@@ -38,6 +38,9 @@ public:
     const SavedPolicy& saved() const noexcept { return saved_; }
     /// θ (the mean network's parameters, then log σ); change it between runs, not during one.
     Eigen::VectorXd& parameters() noexcept { return saved_.parameters; }
+    /// The observation normaliser (used when `saved().normalize_observations`); update it
+    /// between runs, not during one.
+    ObservationNormalizer& normalizer() noexcept { return saved_.normalizer; }
 
     double action(std::span<const double> o) const {
         normalise(o, "DeterministicPolicy::action");
