@@ -8,9 +8,11 @@
 //
 //   ring_shac [--steps N] [--envs B] [--horizon H] [--lr A] [--critic-lr C] [--explore S]
 //             [--initial-action U] [--gamma G] [--hidden W] [--eval-every K] [--seed s]
-//             [--bptt] [--compare POLICY]... [--out DIR] [--smoke]
+//             [--bptt | --no-critic | --study] [--compare POLICY]... [--out DIR] [--smoke]
 //
-// Trains until N environment steps (default 200 000), evaluating the deterministic policy every
+// Defaults: N = 240 000, B = 8, H = 500, A = 10⁻³, C = 2·10⁻³, S = 0, U = 0.2 m/s², G = 0.999,
+// W = 64 (two tanh layers, actor and critic), K = 5, s = 1; the rest SHAC's (rl/shac.hpp).
+// Trains until N environment steps, evaluating the deterministic policy every
 // K iterations on 2 selection episodes (seeds derive_seed(s + 2 000 000, k), apart from training
 // and evaluation) and keeping the best; writes DIR/ring_shac.curve.csv (iteration, environment
 // steps, wall seconds, training episode return, selection return, gradient norm, critic loss)
@@ -19,9 +21,16 @@
 // Then prints a table on traad-evaluate's 10 held-out episodes (seeds derive_seed(10⁹, k)):
 // IDM only, the untrained policy, the trained one and each --compare policy file (e.g.
 // examples/policies/ring_ppo.policy.txt): mean speed, speed spread, fuel per km, the return of
-// the desired-velocity reward and collisions. With --bptt the files are ring_bptt_episode.*.
-// `--smoke` trains a few iterations on short episodes.
+// the desired-velocity reward and collisions. With --bptt the files are ring_bptt_episode.*;
+// --no-critic is SHAC without the critic (truncated BPTT over the windows), ring_truncated_bptt.*.
+// --study trains nothing: at the untrained actor, on 8 episodes (seeds derive_seed(s + 3 000 000,
+// k)), it compares the gradient of the whole episode's return, g = ∂(Σ_{k<3000} γ^k r_k)/∂θ, with
+// what windows of h steps see without a critic, g_h = Σ_windows ∂(Σ_{k<h} γ^k r_{w+k})/∂θ (the
+// direction truncated BPTT and SHAC's reward part follow), for h = 32, 100, 500, 1000: the
+// cosine of each episode's g_h with its g, the cosine of the episode means, and ‖g_h‖; into
+// DIR/shac_horizon_study.csv. `--smoke` trains a few iterations on short episodes.
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstddef>
@@ -30,11 +39,13 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include <Eigen/Core>
+
+#include <traad/env/closed_loop.hpp>
 #include <traad/env/episode_metrics.hpp>
 #include <traad/env/random.hpp>
 #include <traad/env/ring_env.hpp>
@@ -49,18 +60,20 @@ namespace {
 using Env = traad::RingEnv<traad::DesiredVelocity>;
 
 struct Options {
-    std::size_t steps = 200'000;
+    std::size_t steps = 240'000;  // a tenth of the committed PPO policy's 2.4 M
     std::size_t envs = 8;
-    std::size_t horizon = 32;
+    std::size_t horizon = 500;    // the paper's 32 collapses on the ring (docs/shac.md)
     std::size_t hidden = 64;
-    double lr = 2e-3;
+    double lr = 1e-3;
     double critic_lr = 2e-3;
     double explore = 0.0;
-    double initial_action = 0.2;
-    double gamma = 0.99;
-    std::size_t eval_every = 50;
+    double initial_action = 0.2;  // as ring_bptt: at a = 0 the warm-up's standing vehicle has no gradient
+    double gamma = 0.999;         // FLOW's ring
+    std::size_t eval_every = 5;
     std::uint64_t seed = 1;
     bool bptt = false;
+    bool no_critic = false;
+    bool study = false;
     bool smoke = false;
     std::vector<std::string> compare;
     std::string out = "out/shac";
@@ -70,7 +83,7 @@ struct Options {
     std::fprintf(stderr,
                  "usage: ring_shac [--steps N] [--envs B] [--horizon H] [--lr A] [--critic-lr C] [--explore S]\n"
                  "                 [--initial-action U] [--gamma G] [--hidden W] [--eval-every K] [--seed s]\n"
-                 "                 [--bptt] [--compare POLICY]... [--out DIR] [--smoke]\n");
+                 "                 [--bptt | --no-critic | --study] [--compare POLICY]... [--out DIR] [--smoke]\n");
     std::exit(2);
 }
 
@@ -94,13 +107,16 @@ Options parse(int argc, char** argv) {
         else if (arg == "--eval-every") o.eval_every = std::stoul(value());
         else if (arg == "--seed") o.seed = std::stoull(value());
         else if (arg == "--bptt") o.bptt = true;
+        else if (arg == "--no-critic") o.no_critic = true;
+        else if (arg == "--study") o.study = true;
         else if (arg == "--compare") o.compare.push_back(value());
         else if (arg == "--out") o.out = value();
         else if (arg == "--smoke") o.smoke = true;
         else usage();
     }
     if (o.eval_every == 0) usage();
-    if (o.smoke) {
+    if (o.smoke) {  // episodes of 200 steps: windows of at most 50, 4 iterations
+        o.horizon = std::min<std::size_t>(o.horizon, 50);
         o.steps = 2 * o.envs * (o.bptt ? 200 : o.horizon) * 2;
         o.eval_every = 2;
     }
@@ -190,7 +206,7 @@ int train(const Options& o, Learner& learner, const std::string& stem) {
     std::vector<Row> rows;
     rows.push_back(evaluate("IDM only", baseline, [](const traad::StepResult&) { return 0.0; }, episodes));
     rows.push_back(evaluate("untrained", env, traad::PolicyController{untrained}, episodes));
-    rows.push_back(evaluate(o.bptt ? "episode BPTT" : "SHAC", env, traad::PolicyController{best}, episodes));
+    rows.push_back(evaluate("trained " + stem, env, traad::PolicyController{best}, episodes));
     for (const std::string& path : o.compare)
         rows.push_back(evaluate(std::filesystem::path(path).filename().string(), env,
                                 traad::PolicyController{traad::load_policy(path)}, episodes));
@@ -204,11 +220,66 @@ int train(const Options& o, Learner& learner, const std::string& stem) {
     return 0;
 }
 
+// The gradient of Σ_windows of `window` steps (window >= the horizon: the whole episode) of
+// `actor` from the start of episode `seed`, into g.
+void window_gradient(Env& env, const traad::DeterministicPolicy& actor, std::uint64_t seed, std::size_t window,
+                     double gamma, Eigen::VectorXd& g) {
+    traad::ClosedLoop<Env> loop{env};
+    env.reset(seed);
+    g.setZero();
+    while (env.running()) {
+        loop.run(actor, window, gamma);
+        loop.gradient(actor, g);
+    }
+}
+
+int study(const Options& o) {
+    Env env = make_env(o.smoke);
+    traad::ShacSettings s;
+    s.actor_hidden = {o.hidden, o.hidden};
+    s.initial_action = o.initial_action;
+    s.seed = o.seed;
+    const traad::Shac<Env> learner(env, s);  // only its untrained actor is used
+    const traad::DeterministicPolicy& actor = learner.actor();
+    const std::vector<std::size_t> windows = o.smoke ? std::vector<std::size_t>{32} : std::vector<std::size_t>{32, 100, 500, 1000};
+    const std::size_t episodes = o.smoke ? 2 : 8;
+    const auto P = static_cast<Eigen::Index>(actor.parameter_count());
+    Eigen::VectorXd full(P), part(P), mean_full = Eigen::VectorXd::Zero(P);
+    std::vector<Eigen::VectorXd> mean_part(windows.size(), Eigen::VectorXd::Zero(P));
+    std::vector<double> mean_cosine(windows.size(), 0.0), mean_norm(windows.size(), 0.0);
+    double mean_full_norm = 0.0;
+    std::ofstream csv(o.out + "/shac_horizon_study.csv");
+    csv << "episode,window,gradient_norm,cosine_with_episode_gradient\n";
+    for (std::size_t e = 0; e < episodes; ++e) {
+        const std::uint64_t seed = traad::EnvRandom::derive_seed(o.seed + 3'000'000, e);
+        window_gradient(env, actor, seed, std::numeric_limits<std::size_t>::max() / 2, o.gamma, full);
+        mean_full += full / static_cast<double>(episodes);
+        mean_full_norm += full.norm() / static_cast<double>(episodes);
+        csv << e << ",episode," << full.norm() << ",1\n";
+        for (std::size_t w = 0; w < windows.size(); ++w) {
+            window_gradient(env, actor, seed, windows[w], o.gamma, part);
+            const double cosine = part.dot(full) / (part.norm() * full.norm());
+            mean_part[w] += part / static_cast<double>(episodes);
+            mean_cosine[w] += cosine / static_cast<double>(episodes);
+            mean_norm[w] += part.norm() / static_cast<double>(episodes);
+            csv << e << ',' << windows[w] << ',' << part.norm() << ',' << cosine << '\n';
+        }
+    }
+    std::printf("untrained actor, %zu episodes, gamma %.3f: whole-episode mean |g| = %.4g\n", episodes, o.gamma, mean_full_norm);
+    std::printf("%8s %12s %22s %26s\n", "window", "mean |g_h|", "mean cos(g_h, g)", "cos(mean g_h, mean g)");
+    for (std::size_t w = 0; w < windows.size(); ++w)
+        std::printf("%8zu %12.4g %22.3f %26.3f\n", windows[w], mean_norm[w], mean_cosine[w],
+                    mean_part[w].dot(mean_full) / (mean_part[w].norm() * mean_full.norm()));
+    std::printf("wrote %s/shac_horizon_study.csv\n", o.out.c_str());
+    return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     const Options o = parse(argc, argv);
     std::filesystem::create_directories(o.out);
+    if (o.study) return study(o);
     const Env prototype = make_env(o.smoke);
     if (o.bptt) {
         traad::EpisodeBpttSettings s;
@@ -232,7 +303,8 @@ int main(int argc, char** argv) {
     s.critic_learning_rate = o.critic_lr;
     s.exploration_std = o.explore;
     s.initial_action = o.initial_action;
+    s.critic = !o.no_critic;
     s.seed = o.seed;
     traad::Shac<Env> learner(prototype, s);
-    return train(o, learner, "ring_shac");
+    return train(o, learner, o.no_critic ? "ring_truncated_bptt" : "ring_shac");
 }
