@@ -28,196 +28,42 @@
 // what windows of h steps see without a critic, g_h = Σ_windows ∂(Σ_{k<h} γ^k r_{w+k})/∂θ (the
 // direction truncated BPTT and SHAC's reward part follow), for h = 32, 100, 500, 1000: the
 // cosine of each episode's g_h with its g, the cosine of the episode means, and ‖g_h‖; into
-// DIR/shac_horizon_study.csv. `--smoke` trains a few iterations on short episodes.
+// DIR/shac_horizon_study.csv. `--smoke` trains a few iterations on short episodes. The command
+// line, the loop and the table are examples/shac_example.hpp's.
 
-#include <algorithm>
-#include <chrono>
-#include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <string>
-#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include <traad/env/closed_loop.hpp>
-#include <traad/env/episode_metrics.hpp>
 #include <traad/env/random.hpp>
 #include <traad/env/ring_env.hpp>
 #include <traad/objectives/rewards.hpp>
-#include <traad/rl/episode_bptt.hpp>
-#include <traad/rl/policy_controller.hpp>
-#include <traad/rl/policy_file.hpp>
+#include <traad/rl/deterministic_policy.hpp>
 #include <traad/rl/shac.hpp>
+
+#include "shac_example.hpp"
 
 namespace {
 
 using Env = traad::RingEnv<traad::DesiredVelocity>;
+using shac_example::Options;
 
-struct Options {
-    std::size_t steps = 240'000;  // a tenth of the committed PPO policy's 2.4 M
-    std::size_t envs = 8;
-    std::size_t horizon = 500;    // the paper's 32 collapses on the ring (docs/shac.md)
-    std::size_t hidden = 64;
-    double lr = 1e-3;
-    double critic_lr = 2e-3;
-    double explore = 0.0;
-    double initial_action = 0.2;  // as ring_bptt: at a = 0 the warm-up's standing vehicle has no gradient
-    double gamma = 0.999;         // FLOW's ring
-    std::size_t eval_every = 5;
-    std::uint64_t seed = 1;
-    bool bptt = false;
-    bool no_critic = false;
-    bool study = false;
-    bool smoke = false;
-    std::vector<std::string> compare;
-    std::string out = "out/shac";
-};
-
-[[noreturn]] void usage() {
-    std::fprintf(stderr,
-                 "usage: ring_shac [--steps N] [--envs B] [--horizon H] [--lr A] [--critic-lr C] [--explore S]\n"
-                 "                 [--initial-action U] [--gamma G] [--hidden W] [--eval-every K] [--seed s]\n"
-                 "                 [--bptt | --no-critic | --study] [--compare POLICY]... [--out DIR] [--smoke]\n");
-    std::exit(2);
-}
-
-Options parse(int argc, char** argv) {
-    Options o;
-    for (int i = 1; i < argc; ++i) {
-        const std::string_view arg = argv[i];
-        const auto value = [&]() -> std::string {
-            if (i + 1 >= argc) usage();
-            return argv[++i];
-        };
-        if (arg == "--steps") o.steps = std::stoul(value());
-        else if (arg == "--envs") o.envs = std::stoul(value());
-        else if (arg == "--horizon") o.horizon = std::stoul(value());
-        else if (arg == "--hidden") o.hidden = std::stoul(value());
-        else if (arg == "--lr") o.lr = std::stod(value());
-        else if (arg == "--critic-lr") o.critic_lr = std::stod(value());
-        else if (arg == "--explore") o.explore = std::stod(value());
-        else if (arg == "--initial-action") o.initial_action = std::stod(value());
-        else if (arg == "--gamma") o.gamma = std::stod(value());
-        else if (arg == "--eval-every") o.eval_every = std::stoul(value());
-        else if (arg == "--seed") o.seed = std::stoull(value());
-        else if (arg == "--bptt") o.bptt = true;
-        else if (arg == "--no-critic") o.no_critic = true;
-        else if (arg == "--study") o.study = true;
-        else if (arg == "--compare") o.compare.push_back(value());
-        else if (arg == "--out") o.out = value();
-        else if (arg == "--smoke") o.smoke = true;
-        else usage();
-    }
-    if (o.eval_every == 0) usage();
-    if (o.smoke) {  // episodes of 200 steps: windows of at most 50, 4 iterations
-        o.horizon = std::min<std::size_t>(o.horizon, 50);
-        o.steps = 2 * o.envs * (o.bptt ? 200 : o.horizon) * 2;
-        o.eval_every = 2;
-    }
-    return o;
-}
-
-traad::RingScenario scenario(bool smoke, bool idm_only) {
+Env make_env(bool smoke, bool idm_only) {
     traad::RingScenario sc;
     sc.env.gating = {true, idm_only ? std::numeric_limits<double>::infinity() : 0.0};
     if (smoke) {
         sc.env.warmup_steps = 100;
         sc.env.horizon = 200;
     }
-    return sc;
-}
-
-Env make_env(bool smoke, bool idm_only = false) {
-    return Env{scenario(smoke, idm_only), traad::DesiredVelocity::ring_equilibrium()};
-}
-
-// The mean return of `policy` on `count` episodes from derive_seed(base, k).
-double selection_return(Env& env, const traad::SavedPolicy& policy, std::uint64_t base, std::size_t count) {
-    traad::PolicyController controller{policy};
-    double sum = 0.0;
-    for (std::size_t k = 0; k < count; ++k)
-        sum += traad::run_episode(env, traad::EnvRandom::derive_seed(base, k), controller).episode_return;
-    return sum / static_cast<double>(count);
-}
-
-struct Row {
-    std::string name;
-    double mean_speed = 0.0, speed_std = 0.0, fuel = 0.0, episode_return = 0.0;
-    std::size_t collisions = 0;
-};
-
-template <class Controller>
-Row evaluate(const std::string& name, Env& env, Controller&& controller, std::size_t episodes) {
-    Row r{name};
-    for (std::size_t k = 0; k < episodes; ++k) {
-        const traad::EpisodeMetrics m =
-            traad::run_episode(env, traad::EnvRandom::derive_seed(1'000'000'000, k), controller);
-        const auto n = static_cast<double>(episodes);
-        r.mean_speed += m.mean_speed / n;
-        r.speed_std += m.speed_std / n;
-        r.fuel += m.gallons_per_km / n;
-        r.episode_return += m.episode_return / n;
-        r.collisions += m.collision ? 1 : 0;
-    }
-    return r;
-}
-
-template <class Learner>
-int train(const Options& o, Learner& learner, const std::string& stem) {
-    Env selection_env = make_env(o.smoke);
-    const traad::SavedPolicy untrained = learner.policy();
-    traad::SavedPolicy best = untrained;
-    double best_return = -std::numeric_limits<double>::infinity();
-    const std::size_t selection_episodes = o.smoke ? 1 : 2;
-    std::ofstream csv(o.out + "/" + stem + ".curve.csv");
-    csv.precision(10);
-    csv << "iteration,env_steps,seconds,mean_return,selection_return,gradient_norm,critic_loss\n";
-    const auto start = std::chrono::steady_clock::now();
-    while (learner.env_steps() < o.steps) {
-        const traad::ShacIterationStats st = learner.iterate();
-        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        double selection = std::nan("");
-        if (st.iteration % o.eval_every == 0 || learner.env_steps() >= o.steps) {
-            selection = selection_return(selection_env, learner.policy(), o.seed + 2'000'000, selection_episodes);
-            if (selection > best_return) {
-                best_return = selection;
-                best = learner.policy();
-            }
-            std::printf("iteration %5zu  steps %8zu  %6.1f s  selection return %8.2f  |grad| %.3g  critic loss %.3g\n",
-                        st.iteration, st.env_steps, seconds, selection, st.gradient_norm, st.critic_loss);
-        }
-        csv << st.iteration << ',' << st.env_steps << ',' << seconds << ',' << st.mean_return << ',' << selection << ','
-            << st.gradient_norm << ',' << st.critic_loss << '\n';
-    }
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    traad::save_policy(std::filesystem::path(o.out) / (stem + ".policy.txt"), best);
-    std::printf("trained %zu environment steps in %.1f s; best selection return %.2f; wrote %s/%s.policy.txt\n",
-                learner.env_steps(), seconds, best_return, o.out.c_str(), stem.c_str());
-
-    const std::size_t episodes = o.smoke ? 1 : 10;
-    Env env = make_env(o.smoke);
-    Env baseline = make_env(o.smoke, true);
-    std::vector<Row> rows;
-    rows.push_back(evaluate("IDM only", baseline, [](const traad::StepResult&) { return 0.0; }, episodes));
-    rows.push_back(evaluate("untrained", env, traad::PolicyController{untrained}, episodes));
-    rows.push_back(evaluate("trained " + stem, env, traad::PolicyController{best}, episodes));
-    for (const std::string& path : o.compare)
-        rows.push_back(evaluate(std::filesystem::path(path).filename().string(), env,
-                                traad::PolicyController{traad::load_policy(path)}, episodes));
-    std::printf("\nheld-out episodes: %zu (seeds derive_seed(1e9, k), traad-evaluate's)\n", episodes);
-    std::printf("%-28s %10s %10s %9s %12s %9s %9s %10s\n", "controller", "speed m/s", "spread", "spread -", "fuel gal/km",
-                "fuel -", "return", "collisions");
-    for (const Row& r : rows)
-        std::printf("%-28s %10.3f %10.3f %8.1f%% %12.5f %8.1f%% %9.1f %10zu\n", r.name.c_str(), r.mean_speed, r.speed_std,
-                    100.0 * (1.0 - r.speed_std / rows[0].speed_std), r.fuel, 100.0 * (1.0 - r.fuel / rows[0].fuel),
-                    r.episode_return, r.collisions);
-    return 0;
+    return Env{sc, traad::DesiredVelocity::ring_equilibrium()};
 }
 
 // The gradient of Σ_windows of `window` steps (window >= the horizon: the whole episode) of
@@ -234,7 +80,7 @@ void window_gradient(Env& env, const traad::DeterministicPolicy& actor, std::uin
 }
 
 int study(const Options& o) {
-    Env env = make_env(o.smoke);
+    Env env = make_env(o.smoke, false);
     traad::ShacSettings s;
     s.actor_hidden = {o.hidden, o.hidden};
     s.initial_action = o.initial_action;
@@ -274,37 +120,21 @@ int study(const Options& o) {
     return 0;
 }
 
+
 }  // namespace
 
 int main(int argc, char** argv) {
-    const Options o = parse(argc, argv);
-    std::filesystem::create_directories(o.out);
-    if (o.study) return study(o);
-    const Env prototype = make_env(o.smoke);
-    if (o.bptt) {
-        traad::EpisodeBpttSettings s;
-        s.environments = o.envs;
-        s.gamma = o.gamma;
-        s.actor_hidden = {o.hidden, o.hidden};
-        s.learning_rate = o.lr;
-        s.exploration_std = o.explore;
-        s.initial_action = o.initial_action;
-        s.seed = o.seed;
-        traad::EpisodeBptt<Env> learner(prototype, s);
-        return train(o, learner, "ring_bptt_episode");
+    Options defaults;
+    defaults.steps = 240'000;  // a tenth of the committed PPO policy's 2.4 M
+    defaults.horizon = 500;    // the paper's 32 collapses on the ring (docs/shac.md)
+    defaults.lr = 1e-3;
+    defaults.initial_action = 0.2;  // as ring_bptt: at a = 0 the warm-up's standing vehicle has no gradient
+    defaults.gamma = 0.999;         // FLOW's ring
+    defaults.eval_every = 5;
+    const Options o = shac_example::parse(argc, argv, defaults, "ring_shac");
+    if (o.study) {
+        std::filesystem::create_directories(o.out);
+        return study(o);
     }
-    traad::ShacSettings s;
-    s.environments = o.envs;
-    s.horizon = o.horizon;
-    s.gamma = o.gamma;
-    s.actor_hidden = {o.hidden, o.hidden};
-    s.critic_hidden = {o.hidden, o.hidden};
-    s.actor_learning_rate = o.lr;
-    s.critic_learning_rate = o.critic_lr;
-    s.exploration_std = o.explore;
-    s.initial_action = o.initial_action;
-    s.critic = !o.no_critic;
-    s.seed = o.seed;
-    traad::Shac<Env> learner(prototype, s);
-    return train(o, learner, o.no_critic ? "ring_truncated_bptt" : "ring_shac");
+    return shac_example::run(o, make_env, "ring");
 }

@@ -5,12 +5,13 @@
     /usr/bin/python3 examples/ring_shac.py plot [--ppo out/rl_ring]
 
 `run` trains every variant below for each seed with examples/ring_shac (one process at a time),
-into out/shac/<variant>_s<seed>/ (curve CSV, policy, the printed table as stdout.txt).
+into out/shac/<variant>_s<seed>/ (curve CSV, policy, the printed table as stdout.txt), and
+examples/figure_eight_shac with its defaults likewise (out/shac/f8_shac_s<seed>/).
 `plot` reads them and PPO's curves of examples/ring_gradients.py (out/rl_ring/
 ring_desired_eq_ppo_d0.00_s*.curve.csv: the training return of the stochastic policy, per
 iteration of 60 000 steps), draws docs/img/ring_shac.png (return against environment steps
 and wall time, and the actor's gradient norm) and prints the held-out table (mean ± std over
-seeds of the trained policies' rows).
+seeds of the trained policies' rows), and the figure-eight's.
 """
 import argparse
 import csv
@@ -28,18 +29,22 @@ VARIANTS = {
     "bptt_episode": ("BPTT over whole episodes (3000 steps)", ["--bptt", "--gamma", "0.999", "--lr", "1e-3", "--eval-every", "1"]),
 }
 PPO_RETURN = 2432.5  # ring_ppo's mean return on the 10 held-out episodes (ring_shac --compare prints it)
+# The figure-eight: SHAC with its own defaults (figure_eight_shac), printed as a table only.
+FIGURE_EIGHT = {"f8_shac": ("SHAC, h = 32 (the defaults), figure-eight", [])}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def run(args):
-    exe = os.path.join(args.build, "examples", "ring_shac")
-    for name, (_, flags) in VARIANTS.items():
+    jobs = [("ring_shac", name, ["--steps", str(args.steps)] + flags) for name, (_, flags) in VARIANTS.items()]
+    jobs += [("figure_eight_shac", name, flags) for name, (_, flags) in FIGURE_EIGHT.items()]
+    for program, name, flags in jobs:
+        exe = os.path.join(args.build, "examples", program)
         for seed in range(1, args.seeds + 1):
             out = os.path.join("out", "shac", f"{name}_s{seed}")
             if os.path.exists(os.path.join(out, "stdout.txt")):
                 continue  # resume
             os.makedirs(out, exist_ok=True)
-            cmd = [exe, "--steps", str(args.steps), "--seed", str(seed), "--out", out] + flags
+            cmd = [exe, "--seed", str(seed), "--out", out] + flags
             print(" ".join(cmd), flush=True)
             text = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
             with open(os.path.join(out, "stdout.txt") + ".tmp", "w") as f:
@@ -55,7 +60,7 @@ def read_csv(path):
 def held_out_row(stdout):
     """The trained policy's row of ring_shac's table: spread -, fuel -, speed, return, collisions."""
     for line in stdout.splitlines():
-        if line.startswith("trained ring_"):
+        if line.startswith("trained ring_") or line.startswith("trained figure_eight_"):
             parts = line.split()
             return {"speed": float(parts[2]), "spread": float(parts[4].rstrip("%")), "fuel": float(parts[6].rstrip("%")),
                     "return": float(parts[7]), "collisions": int(parts[8])}
@@ -148,6 +153,18 @@ def plot(args):
     axes[2].set_xlabel("environment steps")
     axes[2].set_ylabel("‖∇L‖ of the actor before the clip (at 1)")
     axes[0].legend(fontsize=7, loc="lower right")
+    for name, (label, _) in FIGURE_EIGHT.items():
+        rows, curves = [], []
+        for r in sorted(glob.glob(os.path.join("out", "shac", f"{name}_s*"))):
+            if os.path.exists(os.path.join(r, "stdout.txt")):
+                rows.append(held_out_row(open(os.path.join(r, "stdout.txt")).read()))
+                curves.append(read_csv(os.path.join(r, "figure_eight_shac.curve.csv")))
+        if rows:
+            stats = {k: mean_std([r[k] for r in rows]) for k in ("return", "speed", "fuel")}
+            wall = mean_std([float(c[-1]["seconds"]) for c in curves])[0]
+            print(f"\n| {label} | {len(rows)} runs | held-out return {stats['return'][0]:.1f} ± {stats['return'][1]:.1f} "
+                  f"| mean speed {stats['speed'][0]:.3f} ± {stats['speed'][1]:.3f} m/s | fuel reduction {stats['fuel'][0]:.1f} ± {stats['fuel'][1]:.1f} % "
+                  f"| collisions {sum(r['collisions'] for r in rows)} | {curves[0][-1]['env_steps']} steps | {wall:.0f} s |")
     fig.suptitle("FLOW's ring (desired velocity, gate at 0): SHAC and BPTT through the simulator against PPO")
     fig.tight_layout()
     os.makedirs(os.path.join(ROOT, "docs", "img"), exist_ok=True)
