@@ -114,10 +114,11 @@ def plot(args):
         stats = {k: mean_std([r[k] for r in rows]) for k in ("return", "spread", "fuel", "speed")}
         steps = int(curves[0][-1]["env_steps"])
         wall = mean_std([float(c[-1]["seconds"]) for c in curves])[0]
-        reach = [first_reaching([(int(x["env_steps"]), float(x["selection_return"])) for x in c
+        reach = [first_reaching([((int(x["env_steps"]), float(x["seconds"])), float(x["selection_return"])) for x in c
                                  if x["selection_return"] not in ("nan", "")], level) for c in curves]
         reached = [r for r in reach if r is not None]
-        reach_text = f"{mean_std(reached)[0]:.0f} ({len(reached)}/{len(reach)})" if reached else f"not reached (0/{len(reach)})"
+        reach_text = (f"{mean_std([r[0] for r in reached])[0]:.0f} steps, {mean_std([r[1] for r in reached])[0]:.0f} s "
+                      f"({len(reached)}/{len(reach)})" if reached else f"not reached (0/{len(reach)})")
         print(f"| {label} | {len(rows)} | {stats['return'][0]:.0f} ± {stats['return'][1]:.0f} | {stats['spread'][0]:.1f} ± {stats['spread'][1]:.1f} % "
               f"| {stats['fuel'][0]:.1f} ± {stats['fuel'][1]:.1f} % | {stats['speed'][0]:.2f} ± {stats['speed'][1]:.2f} "
               f"| {sum(r['collisions'] for r in rows)} | {steps} | {wall:.0f} | {reach_text} |")
@@ -126,12 +127,13 @@ def plot(args):
     ppo_reach = []
     for k, path in enumerate(ppo):
         c = read_csv(path)
-        ppo_reach.append(first_reaching([(int(x["env_steps"]), float(x["mean_return"])) for x in c], level))
         steps = [int(x["env_steps"]) for x in c]
         seconds, t = [], 0.0
         for x in c:
             t += 60000 / float(x["steps_per_second"])
             seconds.append(t)
+        ppo_reach.append(first_reaching([((int(x["env_steps"]), seconds[i]), float(x["mean_return"]))
+                                         for i, x in enumerate(c)], level))
         ret = [float(x["mean_return"]) for x in c]
         kw = dict(label="PPO (training return, stochastic policy; ring_gradients.py)") if k == 0 else {}
         axes[0].plot(steps, ret, color="k", alpha=0.35, lw=0.8, **kw)
@@ -139,7 +141,8 @@ def plot(args):
     if ppo:
         reached = [r for r in ppo_reach if r is not None]
         print(f"PPO ({len(ppo)} runs of {args.ppo}): training return (stochastic policy) first >= {level:.0f} after "
-              + (f"{mean_std(reached)[0]:.0f} steps on average ({len(reached)}/{len(ppo)} reach it)" if reached else "never"))
+              + (f"{mean_std([r[0] for r in reached])[0]:.0f} steps, {mean_std([r[1] for r in reached])[0]:.0f} s on average "
+                 f"({len(reached)}/{len(ppo)} reach it)" if reached else "never"))
     for ax in axes[:2]:
         ax.axhline(PPO_RETURN, color="k", ls="--", lw=0.8)
         ax.set_ylabel("return (selection episodes; PPO: training)")
