@@ -7,6 +7,8 @@
 //     J + Î³^T V(o_T) against central differences;
 //   - one learner iteration rebuilt from the pieces: its gradient norm, the clip, the Adam step;
 //   - bad settings and input rejected, naming the field, before anything changes;
+//   - episode BPTT runs whole episodes; a warm SHAC iteration does not allocate (operator new
+//     counted by allocation_counter.test.cpp);
 //   - SHAC raises the return of a short ring task over the untrained policy on the same seeds.
 #include <doctest/doctest.h>
 
@@ -29,6 +31,8 @@
 #include <traad/rl/policy_controller.hpp>
 #include <traad/rl/shac.hpp>
 #include <traad/rl/td_lambda.hpp>
+
+std::size_t traad_test_allocations() noexcept;  // allocation_counter.test.cpp
 
 namespace {
 
@@ -153,7 +157,8 @@ TEST_CASE("The actor's gradient of J + Î³^T V(o_T) equals central differences (â
     loop.gradient(policy, g, terminal);
     loop.gradient(policy, g_rewards_only);
     std::size_t moved = 0;  // parameters whose terminal term changes the gradient visibly
-    for (Eigen::Index k : {Eigen::Index{0}, Eigen::Index{7}, Eigen::Index{19}, Eigen::Index{24}, P - 2}) {
+    // First- and second-layer weights, a hidden bias, the output bias.
+    for (Eigen::Index k : {Eigen::Index{0}, Eigen::Index{12}, Eigen::Index{18}, Eigen::Index{24}, Eigen::Index{27}, P - 2}) {
         CAPTURE(k);
         const double saved = policy.parameters()[k];
         policy.parameters()[k] = saved + h;
@@ -166,7 +171,7 @@ TEST_CASE("The actor's gradient of J + Î³^T V(o_T) equals central differences (â
         CHECK(std::abs(fd) > 1e-4);
         if (std::abs(g[k] - g_rewards_only[k]) > 1e-3 * std::abs(fd)) ++moved;
     }
-    CHECK(moved >= 3);
+    CHECK(moved >= 4);
     // A terminal gradient of the wrong size is refused before the gradient changes.
     const Eigen::VectorXd before = g;
     CHECK_THROWS_WITH_AS(loop.gradient(policy, g, std::vector<double>(2)),
@@ -265,6 +270,39 @@ TEST_CASE("Shac and EpisodeBptt refuse bad settings, naming the field, before an
     CHECK_THROWS_WITH_AS(traad::EpisodeBptt<Env>(prototype, b), doctest::Contains("actor_learning_rate"),
                          traad::InvalidArgument);
     CHECK_FALSE(prototype.running());  // the prototype is copied, never stepped
+}
+
+TEST_CASE("Episode BPTT steps once per B whole episodes; a warm SHAC iteration does not allocate") {
+    traad::EpisodeBpttSettings b;
+    b.environments = 2;
+    b.actor_hidden = {6};
+    b.initial_action = 0.2;
+    traad::EpisodeBptt<Env> bptt(short_ring(120), b);
+    const Eigen::VectorXd before = bptt.policy().parameters;
+    const traad::ShacIterationStats st = bptt.iterate();
+    CHECK(st.env_steps == 240);  // both episodes, start to end
+    CHECK(st.episodes == 2);
+    CHECK(std::isfinite(st.mean_return));
+    CHECK(std::isnan(st.critic_loss));
+    CHECK((bptt.policy().parameters - before).norm() > 0.0);
+
+    traad::ShacSettings s;
+    s.environments = 2;
+    s.horizon = 50;
+    s.actor_hidden = {6};
+    s.critic_hidden = {5};
+    s.critic_minibatches = 2;
+    s.exploration_std = 0.1;
+    s.initial_action = 0.2;
+    traad::Shac<Env> shac(short_ring(300), s);
+    shac.iterate();  // resets the environments and sizes the buffers
+    shac.iterate();
+    const std::size_t count = traad_test_allocations();
+    const traad::ShacIterationStats warm = shac.iterate();  // windows 3 of 6: no episode ends
+    CHECK(traad_test_allocations() - count == 0);
+    CHECK(warm.episodes == 0);
+    traad::Shac<Env> other(short_ring(300), s);  // the counter sees allocations (the check above could fail)
+    CHECK(traad_test_allocations() > count);
 }
 
 TEST_CASE("Smoke: SHAC raises the return of a short ring task over the untrained policy") {
