@@ -172,6 +172,8 @@ TEST_CASE("The actor's gradient of J + Î³^T V(o_T) equals central differences (â
         if (std::abs(g[k] - g_rewards_only[k]) > 1e-3 * std::abs(fd)) ++moved;
     }
     CHECK(moved >= 4);
+    CHECK_THROWS_WITH_AS(critic.value(std::vector<double>(2), unused), doctest::Contains("o.size()"),
+                         traad::InvalidArgument);
     // A terminal gradient of the wrong size is refused before the gradient changes.
     const Eigen::VectorXd before = g;
     CHECK_THROWS_WITH_AS(loop.gradient(policy, g, std::vector<double>(2)),

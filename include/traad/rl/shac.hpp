@@ -31,6 +31,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <numbers>
 #include <numeric>
 #include <optional>
 #include <span>
@@ -125,12 +126,17 @@ struct ShacIterationStats {
 };
 
 /// V(õ(o)) of a single raw observation and its gradient ∂V/∂o (through the normaliser, whose
-/// clip has derivative 0), for a critic `net` with parameters `theta`.
+/// clip has derivative 0) into `gradient`, for a critic `net` (one output) with parameters
+/// `theta`; `ws`, `input`, `input_gradient` and `theta_scratch` are the caller's scratch. Throws
+/// InvalidArgument unless o and `gradient` have the network's input size.
 inline double value_and_observation_gradient(const Mlp& net, const Eigen::Ref<const Eigen::VectorXd>& theta,
                                              const ObservationNormalizer& normalizer, bool normalize,
                                              std::span<const double> o, MlpWorkspace& ws, Eigen::MatrixXd& input,
                                              Eigen::MatrixXd& input_gradient, Eigen::VectorXd& theta_scratch,
                                              std::span<double> gradient) {
+    if (o.size() != net.input_size() || gradient.size() != o.size())
+        detail::throw_invalid("value_and_observation_gradient", "o.size()", static_cast<double>(o.size()),
+                              "the critic's input size " + std::to_string(net.input_size()) + " (gradient too)");
     const auto n = static_cast<Eigen::Index>(o.size());
     const Eigen::Map<const Eigen::VectorXd> raw(o.data(), n);
     input.resize(n, 1);
