@@ -2,8 +2,9 @@
 /// \file
 /// traad's on-policy reinforcement learning: the tanh networks, the Gaussian policy, observation
 /// normalisation, Adam, GAE, PPO and TRPO with the paper's gradient sample enhancement (DiffPPO,
-/// DiffTRPO), checkpoints, progress lines, policy files, and the deterministic policy that
-/// `ClosedLoop` differentiates (docs/rl.md). With the simulator (`traad/traad.hpp`).
+/// DiffTRPO), checkpoints, progress lines, policy files, the deterministic policy that
+/// `ClosedLoop` differentiates, and the learners on its gradient, SHAC and episode BPTT
+/// (docs/rl.md). With the simulator (`traad/traad.hpp`).
 
 #include "traad/traad.hpp"
 
@@ -12,6 +13,7 @@
 #include "traad/rl/checkpoint.hpp"
 #include "traad/rl/data_parallel.hpp"
 #include "traad/rl/deterministic_policy.hpp"
+#include "traad/rl/episode_bptt.hpp"
 #include "traad/rl/gaussian_policy.hpp"
 #include "traad/rl/mlp.hpp"
 #include "traad/rl/normalization.hpp"
@@ -21,4 +23,6 @@
 #include "traad/rl/ppo.hpp"
 #include "traad/rl/progress.hpp"
 #include "traad/rl/sample_enhancement.hpp"
+#include "traad/rl/shac.hpp"
+#include "traad/rl/td_lambda.hpp"
 #include "traad/rl/trpo.hpp"
