@@ -176,14 +176,20 @@ BasicMlp<Real>::BasicMlp(std::vector<std::size_t> sizes) : sizes_(std::move(size
 
 template <std::floating_point Real>
 auto BasicMlp<Real>::initial_parameters(EnvRandom& rng, double hidden_gain, double output_gain) const -> Vector {
-    detail::require_finite("Mlp::initial_parameters", "hidden_gain", hidden_gain);
-    detail::require_finite("Mlp::initial_parameters", "output_gain", output_gain);
-    Vector theta = Vector::Zero(static_cast<Eigen::Index>(parameter_count_));
-    for (std::size_t l = 0; l < layer_count(); ++l) {
-        const double gain = l + 1 == layer_count() ? output_gain : hidden_gain;
-        weight(theta.data(), l) = (gain * orthogonal(sizes_[l + 1], sizes_[l], rng)).template cast<Real>();
+    if constexpr (!std::is_same_v<Real, double>) {
+        // Drawn in double and rounded, so that float and double networks start from the same
+        // weights (and the QR is instantiated once, in Mlp's).
+        return BasicMlp<double>(sizes_).initial_parameters(rng, hidden_gain, output_gain).template cast<Real>();
+    } else {
+        detail::require_finite("Mlp::initial_parameters", "hidden_gain", hidden_gain);
+        detail::require_finite("Mlp::initial_parameters", "output_gain", output_gain);
+        Vector theta = Vector::Zero(static_cast<Eigen::Index>(parameter_count_));
+        for (std::size_t l = 0; l < layer_count(); ++l) {
+            const double gain = l + 1 == layer_count() ? output_gain : hidden_gain;
+            weight(theta.data(), l) = gain * orthogonal(sizes_[l + 1], sizes_[l], rng);
+        }
+        return theta;
     }
-    return theta;
 }
 
 template <std::floating_point Real>
@@ -281,8 +287,6 @@ void BasicMlp<Real>::require_forward(const Workspace& ws, Eigen::Index batch, co
 
 template <std::floating_point Real>
 Eigen::MatrixXd BasicMlp<Real>::orthogonal(std::size_t rows, std::size_t cols, EnvRandom& rng) {
-    // In double whatever Real is, so that float and double networks start from the same weights
-    // (rounded).
     const bool tall = rows >= cols;
     const auto m = static_cast<Eigen::Index>(tall ? rows : cols);
     const auto n = static_cast<Eigen::Index>(tall ? cols : rows);
