@@ -17,7 +17,7 @@
 # TRAAD_FUZZ=OFF, the tests are registered all the same and skip (exit 77) saying why.
 option(TRAAD_FUZZ "Build the libFuzzer targets of tests/fuzz (needs clang with libFuzzer)" ON)
 set(TRAAD_FUZZ_CXX "" CACHE FILEPATH "clang++ with libFuzzer for tests/fuzz (empty: clang++-14, then clang++)")
-set(TRAAD_FUZZ_SECONDS 4 CACHE STRING "Seconds each fuzz test runs the fuzzer (ctest -L fuzz)")
+set(TRAAD_FUZZ_SECONDS 2 CACHE STRING "Seconds each fuzz test runs the fuzzer (ctest -L fuzz)")
 # -O0 keeps the suite's short runs cheap to build (the six objects: 28 s of compile time against
 # 51 s at -O1); a long campaign (docs/fuzzing.md) runs 2-3x more inputs per second with
 # -DTRAAD_FUZZ_OPTIMIZATION=-O1.

@@ -17,7 +17,8 @@ if(TARGET traad-sweep AND TARGET traad-sim)
       "-DSCENARIO=${PROJECT_SOURCE_DIR}/tests/traad_sim/good/ring_euler.txt"
       "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/sweep"
       -P "${CMAKE_CURRENT_SOURCE_DIR}/check_sweep.cmake")
-  set_tests_properties(mpi_sweep PROPERTIES LABELS mpi TIMEOUT 120)
+  # COST: the longest test of the suite starts first (ctest -j packs the rest around it).
+  set_tests_properties(mpi_sweep PROPERTIES LABELS mpi TIMEOUT 120 COST 2000)
 endif()
 
 # Data-parallel PPO and TRPO on 2 ranks against one process (data_parallel.cpp).
