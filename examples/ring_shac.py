@@ -123,26 +123,28 @@ def plot(args):
               f"| {stats['fuel'][0]:.1f} ± {stats['fuel'][1]:.1f} % | {stats['speed'][0]:.2f} ± {stats['speed'][1]:.2f} "
               f"| {sum(r['collisions'] for r in rows)} | {steps} | {wall:.0f} | {reach_text} |")
 
-    ppo = sorted(glob.glob(os.path.join(args.ppo, "ring_desired_eq_ppo_d0.00_s*.curve.csv")))
-    ppo_reach = []
-    for k, path in enumerate(ppo):
-        c = read_csv(path)
-        steps = [int(x["env_steps"]) for x in c]
-        seconds, t = [], 0.0
-        for x in c:
-            t += 60000 / float(x["steps_per_second"])
-            seconds.append(t)
-        ppo_reach.append(first_reaching([((int(x["env_steps"]), seconds[i]), float(x["mean_return"]))
-                                         for i, x in enumerate(c)], level))
-        ret = [float(x["mean_return"]) for x in c]
-        kw = dict(label="PPO (training return, stochastic policy; ring_gradients.py)") if k == 0 else {}
-        axes[0].plot(steps, ret, color="k", alpha=0.35, lw=0.8, **kw)
-        axes[1].plot(seconds, ret, color="k", alpha=0.35, lw=0.8)
-    if ppo:
-        reached = [r for r in ppo_reach if r is not None]
-        print(f"PPO ({len(ppo)} runs of {args.ppo}): training return (stochastic policy) first >= {level:.0f} after "
-              + (f"{mean_std([r[0] for r in reached])[0]:.0f} steps, {mean_std([r[1] for r in reached])[0]:.0f} s on average "
-                 f"({len(reached)}/{len(ppo)} reach it)" if reached else "never"))
+    # PPO and DiffPPO (δ = 0.1, symmetric offsets) of ring_gradients.py: their training returns.
+    for stem, name, color in (("ppo_d0.00", "PPO", "k"), ("ppo_d0.10", "DiffPPO (δ = 0.1)", "tab:purple")):
+        runs = sorted(glob.glob(os.path.join(args.ppo, f"ring_desired_eq_{stem}_s*.curve.csv")))
+        reach_of_runs = []
+        for k, path in enumerate(runs):
+            c = read_csv(path)
+            steps = [int(x["env_steps"]) for x in c]
+            seconds, t = [], 0.0
+            for x in c:
+                t += 60000 / float(x["steps_per_second"])
+                seconds.append(t)
+            reach_of_runs.append(first_reaching([((int(x["env_steps"]), seconds[i]), float(x["mean_return"]))
+                                                 for i, x in enumerate(c)], level))
+            ret = [float(x["mean_return"]) for x in c]
+            kw = dict(label=f"{name} (training return, stochastic policy; ring_gradients.py)") if k == 0 else {}
+            axes[0].plot(steps, ret, color=color, alpha=0.35, lw=0.8, **kw)
+            axes[1].plot(seconds, ret, color=color, alpha=0.35, lw=0.8)
+        if runs:
+            reached = [r for r in reach_of_runs if r is not None]
+            print(f"{name} ({len(runs)} runs of {args.ppo}): training return (stochastic policy) first >= {level:.0f} "
+                  + (f"after {mean_std([r[0] for r in reached])[0]:.0f} steps, {mean_std([r[1] for r in reached])[0]:.0f} s "
+                     f"on average ({len(reached)}/{len(runs)} reach it)" if reached else f"in none of the {len(runs)} runs"))
     for ax in axes[:2]:
         ax.axhline(PPO_RETURN, color="k", ls="--", lw=0.8)
         ax.set_ylabel("return (selection episodes; PPO: training)")
@@ -168,7 +170,7 @@ def plot(args):
             print(f"\n| {label} | {len(rows)} runs | held-out return {stats['return'][0]:.1f} ± {stats['return'][1]:.1f} "
                   f"| mean speed {stats['speed'][0]:.3f} ± {stats['speed'][1]:.3f} m/s | fuel reduction {stats['fuel'][0]:.1f} ± {stats['fuel'][1]:.1f} % "
                   f"| collisions {sum(r['collisions'] for r in rows)} | {curves[0][-1]['env_steps']} steps | {wall:.0f} s |")
-    fig.suptitle("FLOW's ring (desired velocity, gate at 0): SHAC and BPTT through the simulator against PPO")
+    fig.suptitle("FLOW's ring (desired velocity, gate at 0): SHAC and BPTT through the simulator against PPO and DiffPPO")
     fig.tight_layout()
     os.makedirs(os.path.join(ROOT, "docs", "img"), exist_ok=True)
     fig.savefig(os.path.join(ROOT, "docs", "img", "ring_shac.png"), dpi=110)
