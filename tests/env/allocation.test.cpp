@@ -1,14 +1,11 @@
 // A steady-state environment step reuses its buffers: no heap allocation once the first steps
 // have sized them; nor does a warm ClosedLoop's run and backward pass, in both memory modes.
-// Counts calls of the global operator new (replaced for this test executable).
+// Counts calls of the global operator new (replaced for this test executable: support/counting_new.hpp).
 
 #include <doctest/doctest.h>
 
-#include <atomic>
 #include <cmath>
 #include <cstddef>
-#include <cstdlib>
-#include <new>
 
 #include <Eigen/Core>
 
@@ -18,17 +15,7 @@
 #include <traad/env/ring_env.hpp>
 #include <traad/road/figure_eight.hpp>
 
-namespace {
-std::atomic<std::size_t> allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-    allocations.fetch_add(1, std::memory_order_relaxed);
-    if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-    throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#include "counting_new.hpp"
 
 namespace {
 
@@ -36,9 +23,9 @@ namespace {
 template <class Env>
 std::size_t allocations_per_episode_part(Env& env, std::size_t warm, std::size_t steps) {
     for (std::size_t k = 0; k < warm; ++k) env.step(0.1 * std::sin(static_cast<double>(k)));
-    const std::size_t before = allocations.load();
+    const std::size_t before = traad_test_allocations();
     for (std::size_t k = 0; k < steps; ++k) env.step(0.1 * std::sin(static_cast<double>(k)));
-    return allocations.load() - before;
+    return traad_test_allocations() - before;
 }
 
 }  // namespace
@@ -81,10 +68,10 @@ std::size_t closed_loop_allocations(Env& env, traad::ClosedLoopMemory memory, st
     Eigen::VectorXd g = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(policy.parameter_count()));
     loop.run(policy, steps, 0.99);
     loop.gradient(policy, g);
-    const std::size_t before = allocations.load();
+    const std::size_t before = traad_test_allocations();
     loop.run(policy, steps, 0.99);
     loop.gradient(policy, g);
-    return allocations.load() - before;
+    return traad_test_allocations() - before;
 }
 
 }  // namespace
@@ -107,8 +94,8 @@ TEST_CASE("A warm ClosedLoop's run and gradient do not allocate (ring, figure-ei
 }
 
 TEST_CASE("The counter sees allocations (the test above could fail)") {
-    const std::size_t before = allocations.load();
+    const std::size_t before = traad_test_allocations();
     traad::RingEnv<> env;
     env.reset(4);
-    CHECK(allocations.load() > before);
+    CHECK(traad_test_allocations() > before);
 }
