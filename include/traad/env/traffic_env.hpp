@@ -452,7 +452,7 @@ private:
     template <class S>
     void finish_transition(const S& previous, std::size_t k_next, Transition<S>& out) const {
         out.reward = out.collision
-                         ? S{}
+                         ? S(0.0)
                          : S(reward_.value(RewardInput<S>{out.state.v, out.acceleration, out.command, previous, out.action}));
         out.observation.resize(scenario_.observation_size());
         scenario_.observe(*road_, out.state, time_of(k_next), out.leaders, settings_.controlled,

@@ -60,7 +60,7 @@ public:
                                   const S& v_lead) const {
         const S a = kernel.acceleration(v, v_lead, S(spacing - kernel.length));
         const S v_new = v + a * dt_;
-        if (value_of(v_new) < 0.0) return {x - v * v / (2.0 * a), S{}};  // stops inside the step
+        if (value_of(v_new) < 0.0) return {x - v * v / (2.0 * a), S(0.0)};  // stops inside the step
         return {x + v * dt_ + (0.5 * dt_ * dt_) * a, v_new};
     }
 

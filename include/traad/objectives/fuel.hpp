@@ -89,7 +89,7 @@ public:
     S power(const S& v, const S& a) const {
         const S A = p_.mass * a * v + p_.c[0] + v * (p_.c[1] + v * (p_.c[2] + v * p_.c[3]));
         const S B = a * (p_.p1 + p_.p3 * v);
-        return detail::max_of(S{}, A) + detail::max_of(S{}, B);  // ties take the floor
+        return detail::max_of(S(0.0), A) + detail::max_of(S(0.0), B);  // ties take the floor
     }
 
     /// Fuel rate g (gal/s) at speed v (m/s) and acceleration a (m/s²).
@@ -150,7 +150,7 @@ public:
     /// Fuel rate fc in grams per second at speed v (m/s) and acceleration a (m/s²).
     template <class S>
     S grams_per_second(const S& v, const S& a) const {
-        const S a_plus = detail::max_of(S{}, a);
+        const S a_plus = detail::max_of(S(0.0), a);
         const S f = p_.c[0] + v * (p_.c[1] + v * (p_.c[2] + v * p_.c[3])) + a * (p_.p[0] + v * (p_.p[1] + v * p_.p[2])) +
                     a_plus * a_plus * (p_.q[0] + p_.q[1] * v);
         return detail::max_of(S(p_.floor), f);  // ties take the floor

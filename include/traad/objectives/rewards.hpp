@@ -189,7 +189,7 @@ struct MilesPerGallon {
             sum += in.speed[i] / g;
             ++counted;
         }
-        if (counted == 0) return S{};
+        if (counted == 0) return S(0.0);
         return sum / (metres_per_mile * static_cast<double>(counted));
     }
     double add_gradient(const RewardInput<double>& in, double weight, RewardGradient& g) const {
@@ -324,8 +324,8 @@ public:
         const double max_cost = target_ * std::sqrt(static_cast<double>(in.speed.size()));
         S sq{};
         for (const S& v : in.speed) sq += (v - target_) * (v - target_);
-        const S cost = value_of(sq) > 0.0 ? S(sqrt(sq)) : S{};  // the norm's kink: zero derivative
-        return detail::max_of(S{}, S(max_cost - cost)) / max_cost;
+        const S cost = value_of(sq) > 0.0 ? S(sqrt(sq)) : S(0.0);  // the norm's kink: zero derivative
+        return detail::max_of(S(0.0), S(max_cost - cost)) / max_cost;
     }
     double add_gradient(const RewardInput<double>& in, double weight, RewardGradient& g) const {
         detail::check_reward_input("DesiredVelocity", in);
