@@ -17,6 +17,8 @@
 #   TRAAD_NATIVE           [OFF]        -march=native on benchmarks and the Python module
 #   TRAAD_WERROR           [top level]  -Werror on project-built targets
 #   TRAAD_TEST_DISCOVERY   [OFF]        one CTest entry per doctest case instead of per executable
+#   TRAAD_TEST_OPTIMIZATION [-Og]       optimisation flag of the test programs
+#   TRAAD_TEST_UNITY_BATCH [4]          test files per unity translation unit (0: one per file)
 #   TRAAD_INSTALL          [top level]  install rules and package config
 #   TRAAD_USE_CCACHE       [ON]         ccache as compiler launcher when found (top level only)
 #
@@ -51,6 +53,11 @@ option(TRAAD_USE_CCACHE "Use ccache as compiler launcher when it is found" ON)
 # time) at a run-time cost of about 1.3x; examples, tools and the Python module keep the build
 # type's flags. Empty: the build type's flags. Ignored with TRAAD_SANITIZE (its -O1 applies).
 set(TRAAD_TEST_OPTIMIZATION "-Og" CACHE STRING "Optimisation flag of the test programs (empty: the build type's)")
+# The test files of one family compile this many at a time as one translation unit (CMake's unity
+# build): they share the parse of Eigen, doctest and traad and most instantiations, which saves
+# about a third of the suite's compile time. 0: each file alone (what an edit-compile loop on
+# one test file may prefer).
+set(TRAAD_TEST_UNITY_BATCH 4 CACHE STRING "Test files per unity translation unit (0: no unity build)")
 
 if(PROJECT_IS_TOP_LEVEL)
   if(TRAAD_USE_CCACHE AND NOT DEFINED CMAKE_CXX_COMPILER_LAUNCHER)

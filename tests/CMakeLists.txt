@@ -20,6 +20,10 @@ endif()
 add_library(traad_doctest_main OBJECT support/doctest_main.cpp)
 target_link_libraries(traad_doctest_main PUBLIC
   doctest::doctest traad_project_warnings traad_project_sanitize traad_project_test_optimization)
+# Every assertion one function call instead of an inline try/ResultBuilder block: 6-12 % less
+# compile time per test file. An exception inside an asserted expression then fails the whole
+# test case (doctest reports it there) instead of only that assertion.
+target_compile_definitions(traad_doctest_main PUBLIC DOCTEST_CONFIG_SUPER_FAST_ASSERTS)
 
 # ---------------------------------------------------------------------------------------------
 # Collect the families
@@ -62,6 +66,10 @@ foreach(_family IN LISTS _traad_families)
   endif()
 
   add_executable(${_target} ${_traad_family_sources_${_family}})
+  if(TRAAD_TEST_UNITY_BATCH GREATER 0)
+    set_target_properties(${_target} PROPERTIES
+      UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE ${TRAAD_TEST_UNITY_BATCH})
+  endif()
   target_link_libraries(${_target} PRIVATE
     traad_doctest_main ${_libs} doctest::doctest traad_project_warnings traad_project_sanitize
     traad_project_test_optimization traad_project_instances)

@@ -17,6 +17,8 @@
 
 #include "traad/autodiff/dual.hpp"
 
+#include "support/approx.hpp"
+
 namespace {
 
 using traad::Dual;
@@ -30,9 +32,7 @@ using DDD = Dual<DD, 1>;  // third derivatives
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-doctest::Approx approx(double x, double rel = 1e-12) {
-    return doctest::Approx(x).epsilon(rel);
-}
+using traad::test::approx;
 
 // Central finite difference of a double -> double function, h ~ 1e-6 relative to |x|.
 template <class F>

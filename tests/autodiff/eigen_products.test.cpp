@@ -6,7 +6,6 @@
 #include <array>
 #include <cstddef>
 #include <random>
-#include <type_traits>
 
 #include <Eigen/Dense>
 
@@ -20,11 +19,13 @@ using namespace eigen_test;
 // Products
 // ---------------------------------------------------------------------------------------------
 
-TEST_CASE_TEMPLATE("eigen: matrix-vector product of duals, values and product rule", Size,
-                   std::integral_constant<int, 4>, std::integral_constant<int, 40>) {
+namespace eigen_test {
+
+// All the products at size n (the matrices are dynamic: one instantiation serves every n).
+void check_products(Eigen::Index n) {
+    CAPTURE(n);
     constexpr int K = 3;
     using D = Dual<double, K>;
-    const Eigen::Index n = Size::value;  // dual GEMM: 4 coefficient-based at run time, 40 blocked
     std::mt19937 rng(7);
     const Mat<double> Av = random_matrix(n, n, rng);
     const Vec<double> xv = random_matrix(n, 1, rng);
@@ -99,4 +100,12 @@ TEST_CASE_TEMPLATE("eigen: matrix-vector product of duals, values and product ru
     const Mat<D> Ap = A + Bd, Am = A.array() * B.array();
     CHECK(near(derivatives(Ap, 0), Ad[0], 1e-15));
     CHECK(near(derivatives(Am, 0), Ad[0].cwiseProduct(B), 1e-15));
+}
+
+}  // namespace eigen_test
+
+TEST_CASE("eigen: matrix-vector product of duals, values and product rule") {
+    // dual GEMM: n = 4 is coefficient-based at run time, n = 40 goes through the blocked kernels
+    check_products(4);
+    check_products(40);
 }

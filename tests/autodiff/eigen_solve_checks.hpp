@@ -43,18 +43,21 @@ struct LinearFamily {
     }
 };
 
+// The solver under test runs on duals only; the references (the value, the implicit derivative
+// and the central difference) come from one double LU, so each solver is instantiated once.
 template <class Solve>
 void check_solve(const char* name, const LinearFamily& fam, double p, const Solve& solve) {
     CAPTURE(name);
     using D = Dual<double, 1>;
     const Vec<D> x = solve(fam.A(seed<1>(p, 0)), fam.b(seed<1>(p, 0)));
-    const Vec<double> xv = solve(fam.A(p), fam.b(p));
+    const auto reference = [&](double q) { return Vec<double>(fam.A(q).partialPivLu().solve(fam.b(q))); };
+    const Vec<double> xv = reference(p);
     CHECK(near(values(x), xv, 1e-13));
     // implicit differentiation: A x' = b1 − A1 x
-    const Vec<double> closed = fam.A(p).lu().solve(fam.b1 - fam.A1 * xv);
+    const Vec<double> closed = fam.A(p).partialPivLu().solve(fam.b1 - fam.A1 * xv);
     CHECK(near(derivatives(x, 0), closed, 1e-12));
     const double h = 1e-6;
-    const Vec<double> fd = (solve(fam.A(p + h), fam.b(p + h)) - solve(fam.A(p - h), fam.b(p - h))) / (2.0 * h);
+    const Vec<double> fd = (reference(p + h) - reference(p - h)) / (2.0 * h);
     CHECK(near(derivatives(x, 0), fd, 1e-7));
 }
 

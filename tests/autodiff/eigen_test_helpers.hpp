@@ -14,6 +14,8 @@
 
 #include "traad/autodiff/eigen.hpp"
 
+#include "support/approx.hpp"
+
 namespace eigen_test {
 
 using traad::Dual;
@@ -24,9 +26,7 @@ using Mat = Eigen::Matrix<S, R, C>;
 template <class S, int R = Eigen::Dynamic>
 using Vec = Eigen::Matrix<S, R, 1>;
 
-inline doctest::Approx approx(double x, double rel = 1e-12) {
-    return doctest::Approx(x).epsilon(rel);
-}
+using traad::test::approx;
 
 // A dual matrix from a value matrix and K derivative matrices.
 template <int K, int R, int C>

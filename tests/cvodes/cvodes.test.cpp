@@ -21,6 +21,7 @@
 #include <traad/road/ring_road.hpp>
 
 #include "rk4_reference.hpp"
+#include "scenarios.hpp"
 
 namespace {
 
@@ -36,8 +37,6 @@ TrafficState<double> perturbed_ring(const traad::RingRoad& ring, const traad::Id
     return s;
 }
 
-const traad::OpenLane braking_lane{traad::LeaderProfile{60.0, 1.0, {15.0, 12.0, 6.0, 0.0, 0.0, 3.0, 8.0}}};
-const TrafficState<double> lane_start({40.0, 20.0, 0.0, -20.0}, {15.0, 15.0, 14.0, 15.0});
 
 template <class Road>
 TrafficState<double> rk4(const Road& road, TrafficState<double> s, double t_end, double dt = 0.002) {
@@ -109,7 +108,7 @@ TEST_CASE("Cvodes: the solution agrees with a small-step RK4 rollout within the 
     const traad::Idm<> idm{};
     const traad::RingRoad ring{260.0};
     check_against_rk4(ring, perturbed_ring(ring, idm), 60.0, 100.0);
-    check_against_rk4(braking_lane, lane_start, 12.0, 35.0);
+    check_against_rk4(traad::test::braking_lane(), traad::test::braking_lane_start(), 12.0, 35.0);
     // An odd ring and a single vehicle following itself across the seam.
     check_against_rk4(traad::RingRoad{91.0}, perturbed_ring(traad::RingRoad{91.0}, idm, 7), 30.0, 30.0);
     check_against_rk4(traad::RingRoad{40.0}, traad::RingRoad{40.0}.evenly_spaced(1, 1.0), 20.0, 10.0);

@@ -21,6 +21,7 @@
 #include <traad/road/ring_road.hpp>
 
 #include "rk4_reference.hpp"
+#include "scenarios.hpp"
 
 namespace {
 
@@ -106,8 +107,6 @@ TrafficState<double> perturbed_ring(const traad::RingRoad& ring, std::size_t n) 
     return s;
 }
 
-const traad::OpenLane braking_lane{traad::LeaderProfile{60.0, 1.0, {15.0, 12.0, 6.0, 0.0, 0.0, 3.0, 8.0}}};
-const TrafficState<double> lane_start({40.0, 20.0, 0.0, -20.0}, {15.0, 15.0, 14.0, 15.0});
 
 // max over a direction's components of |cvodes − dual|, relative to the largest |dual|.
 double relative_difference(const TrafficState<double>& s, const TrafficState<D>& ref, std::size_t j) {
@@ -162,7 +161,7 @@ TEST_CASE("forward sensitivities = forward-mode duals through RK4 (parameters, o
     const traad::RingRoad ring{260.0};
     check_forward_sensitivities(ring, perturbed_ring(ring, 22), 30.0);
     check_forward_sensitivities(traad::RingRoad{91.0}, perturbed_ring(traad::RingRoad{91.0}, 7), 30.0);
-    check_forward_sensitivities(braking_lane, lane_start, 10.0);
+    check_forward_sensitivities(traad::test::braking_lane(), traad::test::braking_lane_start(), 10.0);
 }
 
 TEST_CASE("forward sensitivities: the initial sensitivities are the seeds, and the per-vehicle ones sum to the global") {
@@ -310,6 +309,6 @@ TEST_CASE("adjoint gradient = forward-sensitivity gradient = dual gradient: term
                   1e-11);
     check_adjoint(ring, s0, T, VarianceAndMeanSpeed(T), [](const TrafficState<D>& s) { return dual_variance(s); }, true,
                   1e-11);
-    check_adjoint(braking_lane, lane_start, 10.0, VarianceAndMeanSpeed(10.0),
+    check_adjoint(traad::test::braking_lane(), traad::test::braking_lane_start(), 10.0, VarianceAndMeanSpeed(10.0),
                   [](const TrafficState<D>& s) { return dual_variance(s); }, true, 1e-11);
 }

@@ -15,12 +15,12 @@
 namespace {
 
 using Road = traad::FigureEight;
-using Env = traad::FigureEightEnv<Road>;
+using RoadEnv = traad::FigureEightEnv<Road>;
 
-static_assert(traad::Environment<Env>);
+static_assert(traad::Environment<RoadEnv>);
 static_assert(traad::Scenario<traad::FigureEightScenario<Road>>);
 
-Env make_env() { return Env{traad::FigureEightScenario<Road>{Road{}}}; }
+RoadEnv make_road_env() { return RoadEnv{traad::FigureEightScenario<Road>{Road{}}}; }
 
 bool finite_gradients(const traad::StepResult& r) {
     if (!std::isfinite(r.d_reward_d_action)) return false;
@@ -34,7 +34,7 @@ bool finite_gradients(const traad::StepResult& r) {
 }  // namespace
 
 TEST_CASE("FigureEightEnv<FigureEight> has FLOW's defaults and resets half a spacing off the crossing") {
-    Env env = make_env();
+    RoadEnv env = make_road_env();
     CHECK(env.settings().vehicles == 14);
     CHECK(env.settings().horizon == 1500);
     CHECK(env.observation_size() == 28);
@@ -50,7 +50,7 @@ TEST_CASE("FigureEightEnv<FigureEight> has FLOW's defaults and resets half a spa
 }
 
 TEST_CASE("FigureEightEnv<FigureEight>: 400 zero-action steps, no collision, finite gradients, dr/da = FD") {
-    Env env = make_env();
+    RoadEnv env = make_road_env();
     env.reset(11);
     std::size_t checks = 0, reward_fd = 0;
     for (std::size_t k = 0; k < 400; ++k) {
@@ -59,7 +59,7 @@ TEST_CASE("FigureEightEnv<FigureEight>: 400 zero-action steps, no collision, fin
             // Probe on copies with an action inside the bounds: at a = 0 the standing controlled
             // vehicle sits on the speed clip v' = max(0, v + a dt), a kink.
             const double probe = 1.5;
-            Env at = env, plus = env, minus = env;
+            RoadEnv at = env, plus = env, minus = env;
             const double h = 1e-6;
             const auto& r = at.step(probe);
             const double fd = (plus.step(probe + h).reward - minus.step(probe - h).reward) / (2.0 * h);

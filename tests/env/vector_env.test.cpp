@@ -25,7 +25,7 @@
 namespace {
 
 // Episodes of 120 steps after a 200-step warm-up: a 250-step run crosses two auto-resets.
-traad::RingScenario short_ring() {
+traad::RingScenario short_vector_ring() {
     traad::RingScenario sc;
     sc.env.warmup_steps = 200;
     sc.env.horizon = 120;
@@ -152,14 +152,14 @@ void check_vector_equals_sequential(const Env& prototype, std::size_t count, std
 }  // namespace
 
 TEST_CASE("A vector environment is bit-identical to its environments stepped one by one, auto-reset included") {
-    const traad::RingEnv<traad::CombinedReward<>> ring{short_ring()};
+    const traad::RingEnv<traad::CombinedReward<>> ring{short_vector_ring()};
     for (std::size_t threads : {1u, 2u, 3u})
         for (bool segment : {false, true}) check_vector_equals_sequential(ring, 5, threads, segment);
     check_vector_equals_sequential(ring, 1, 2, false);  // more threads than environments
     // Collisions in some environments (each resets alone; no safety layer, as by default); the
     // paper's gate with FLOW's safe-speed layer; an episode-aware reward (the target set from
     // each episode's ring).
-    const traad::RingScenario open = short_ring();
+    const traad::RingScenario open = short_vector_ring();
     for (std::size_t threads : {1u, 2u})
         for (bool segment : {false, true})
             check_vector_equals_sequential(traad::RingEnv<traad::CombinedReward<>>{open}, 5, threads, segment, true);
@@ -170,7 +170,7 @@ TEST_CASE("A vector environment is bit-identical to its environments stepped one
                                    4, 2, false);
     // The controlled vehicle inside the platoon (its leader is vehicle 4, not across the seam),
     // and without noise (the humans' draws skipped).
-    traad::RingScenario inner = short_ring();
+    traad::RingScenario inner = short_vector_ring();
     inner.env.controlled = 5;
     check_vector_equals_sequential(traad::RingEnv<traad::CombinedReward<>>{inner}, 3, 2, true);
     inner.env.noise = 0.0;
@@ -181,7 +181,7 @@ TEST_CASE("A vector environment is bit-identical to its environments stepped one
 }
 
 TEST_CASE("Each environment's episodes have their own seeds; the same seed gives the same episodes") {
-    traad::VectorEnv<traad::RingEnv<>> envs{traad::RingEnv<>{short_ring()}, 4, 7, 2};
+    traad::VectorEnv<traad::RingEnv<>> envs{traad::RingEnv<>{short_vector_ring()}, 4, 7, 2};
     envs.reset();
     for (std::size_t a = 0; a < 4; ++a) {
         CHECK(envs.episode_seed(a, 0) != envs.episode_seed(a, 1));
@@ -190,13 +190,13 @@ TEST_CASE("Each environment's episodes have their own seeds; the same seed gives
             CHECK(envs.state(a).v != envs.state(b).v);
         }
     }
-    traad::VectorEnv<traad::RingEnv<>> again{traad::RingEnv<>{short_ring()}, 4, 7, 1};
+    traad::VectorEnv<traad::RingEnv<>> again{traad::RingEnv<>{short_vector_ring()}, 4, 7, 1};
     again.reset();
     CHECK(again.observations() == envs.observations());
 }
 
 TEST_CASE("Bad vector input is rejected before any environment changes") {
-    traad::VectorEnv<traad::RingEnv<>> envs{traad::RingEnv<>{short_ring()}, 3, 1, 2};
+    traad::VectorEnv<traad::RingEnv<>> envs{traad::RingEnv<>{short_vector_ring()}, 3, 1, 2};
     CHECK_THROWS_WITH_AS(envs.step(Eigen::VectorXd::Zero(3)), doctest::Contains("call reset first"), std::logic_error);
     envs.reset();
     const auto before = envs.state(0);

@@ -56,7 +56,7 @@ TEST_CASE("RK4 couples a vehicle to four vehicles ahead, not five: it is not sin
     const traad::Idm<> idm{};
     const traad::OpenLane lane{};
     auto sc = traad::test::random_scenario(8, 4, 5.0, 5.0, 20.0, 20.0, 0);
-    const Eigen::MatrixXd J = dense_by_duals<16>(idm, lane, traad::Rk4{0.5}, sc.state, 0.0);
+    const Eigen::MatrixXd J = dense_by_duals<linearisation_directions>(idm, lane, traad::Rk4{0.5}, sc.state, 0.0);
     // Vehicle 7's speed row: columns of vehicles 3..7 non-zero, of vehicles 0..2 zero.
     for (int j = 0; j < 8; ++j) {
         CAPTURE(j);
@@ -81,10 +81,10 @@ TEST_CASE("RK4 clips a negative speed after the step; the clipped row has zero g
     CHECK(next.v[2] == 0.0);
     CHECK(lin.clipped[2] == 1);
     CHECK(lin.clipped[1] == 0);
-    const Eigen::MatrixXd J = dense_by_duals<8>(idm, ring, rk4, s, 0.0);
+    const Eigen::MatrixXd J = dense_by_duals<linearisation_directions>(idm, ring, rk4, s, 0.0);
     CHECK(J.row(5).cwiseAbs().maxCoeff() == 0.0);
     CHECK(J.row(4).cwiseAbs().maxCoeff() > 0.0);  // the position still moves with the stages
-    check_linearisation<8>(idm, ring, rk4, s, 0.0);
+    check_linearisation(idm, ring, rk4, s, 0.0);
 }
 
 TEST_CASE("RK4 parameter Jacobian (tangent chain) = dual parameters through all four stages") {

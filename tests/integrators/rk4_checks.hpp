@@ -23,13 +23,15 @@ namespace rk4_test {
 using traad::TrafficState;
 
 // The dense 2N×2N step Jacobian (interleaved [x1 v1 …]) by one dual pass through `advance`
-// with all K = 2N directions seeded.
+// with the first 2N of its K ≥ 2N directions seeded (one K serves every N ≤ K/2: one
+// instantiation of the dual RK4 step per model and road).
 template <int K, class Model, class Road>
 Eigen::MatrixXd dense_by_duals(const Model& model, const Road& road, const traad::Rk4& rk4,
                                const TrafficState<double>& s, double t, TrafficState<double>* next = nullptr) {
     using D = traad::Dual<double, K>;
     const std::size_t n = s.size();
-    REQUIRE(static_cast<int>(2 * n) == K);
+    REQUIRE(static_cast<int>(2 * n) <= K);
+    const int m = static_cast<int>(2 * n);
     TrafficState<D> ds(n), dout;
     for (std::size_t i = 0; i < n; ++i) {
         ds.x[i] = traad::seed<K>(s.x[i], static_cast<int>(2 * i));
@@ -37,9 +39,9 @@ Eigen::MatrixXd dense_by_duals(const Model& model, const Road& road, const traad
     }
     traad::Leaders<D> ws;
     rk4.advance(model, road, ds, t, dout, ws);
-    Eigen::MatrixXd J(K, K);
+    Eigen::MatrixXd J(m, m);
     for (std::size_t i = 0; i < n; ++i)
-        for (int j = 0; j < K; ++j) {
+        for (int j = 0; j < m; ++j) {
             J(static_cast<Eigen::Index>(2 * i), j) = dout.x[i].d[static_cast<std::size_t>(j)];
             J(static_cast<Eigen::Index>(2 * i + 1), j) = dout.v[i].d[static_cast<std::size_t>(j)];
         }
@@ -70,7 +72,10 @@ inline double dot(const TrafficState<double>& a, const TrafficState<double>& b) 
 
 // Checks one step's linearisation every way: next state (bit for bit) and the JVP and VJP
 // against the dense dual Jacobian, the adjoint identity, and the JVP against central differences.
-template <int K, class Road>
+// The dual directions of check_linearisation: rings and lanes of up to 8 vehicles.
+inline constexpr int linearisation_directions = 16;
+
+template <class Road>
 void check_linearisation(const traad::Idm<>& idm, const Road& road, const traad::Rk4& rk4,
                          const TrafficState<double>& s, double t) {
     const std::size_t n = s.size();
@@ -81,7 +86,7 @@ void check_linearisation(const traad::Idm<>& idm, const Road& road, const traad:
     rk4.advance_with_linearisation(idm, road, s, t, lin_next, ws, lin);
     CHECK(lin_next.x == next.x);
     CHECK(lin_next.v == next.v);
-    const Eigen::MatrixXd J = dense_by_duals<K>(idm, road, rk4, s, t, &dual_next);
+    const Eigen::MatrixXd J = dense_by_duals<linearisation_directions>(idm, road, rk4, s, t, &dual_next);
     CHECK(dual_next.x == next.x);
     CHECK(dual_next.v == next.v);
     const double scale = traad::test::scale_of(J);

@@ -21,13 +21,13 @@ TEST_CASE("RK4 linearisation = duals through all four stages (JVP, VJP) = centra
         {
             auto sc = traad::test::random_scenario(7, 700 + seed, 5.0, 4.0, 40.0, 25.0, 0);
             const traad::RingRoad ring{sc.ring_length};
-            check_linearisation<14>(idm, ring, rk4, sc.state, 1.0);
+            check_linearisation(idm, ring, rk4, sc.state, 1.0);
             const traad::OpenLane led{traad::LeaderProfile{sc.state.x[0] + 30.0, 0.5, {12.0, 10.0, 14.0, 9.0}}};
-            check_linearisation<14>(idm, led, rk4, sc.state, 0.3);
+            check_linearisation(idm, led, rk4, sc.state, 0.3);
         }
         auto sc = traad::test::random_scenario(3, 710 + seed, 5.0, 4.0, 40.0, 25.0, 0);
-        check_linearisation<6>(idm, traad::RingRoad{sc.ring_length}, rk4, sc.state, 0.0);
+        check_linearisation(idm, traad::RingRoad{sc.ring_length}, rk4, sc.state, 0.0);
     }
     // A single vehicle following itself around a ring.
-    check_linearisation<2>(idm, traad::RingRoad{40.0}, rk4, traad::RingRoad{40.0}.evenly_spaced(1, 3.0), 0.0);
+    check_linearisation(idm, traad::RingRoad{40.0}, rk4, traad::RingRoad{40.0}.evenly_spaced(1, 3.0), 0.0);
 }

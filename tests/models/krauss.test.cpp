@@ -104,17 +104,17 @@ KraussParameters<> from_values(const std::array<double, 8>& q, std::uint64_t see
     return p;
 }
 
-struct Point {
+struct KraussPoint {
     double v, v_lead, gap;
 };
 
 // Random points in three groups of `count`: uniform; own speed just around the safe speed at
 // dt = 0.1 (where v_safe binds); own speed just around SUMO's default speed limit.
-std::vector<Point> sample_points(unsigned seed, int count) {
+std::vector<KraussPoint> sample_points(unsigned seed, int count) {
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> speed(0.0, 20.0), gap(0.0, 25.0), offset(-0.8, 0.3);
     const Krauss<> krauss{};
-    std::vector<Point> pts;
+    std::vector<KraussPoint> pts;
     for (int k = 0; k < count; ++k) pts.push_back({speed(rng), speed(rng), gap(rng)});
     for (int k = 0; k < count; ++k) {
         const double vl = speed(rng), g = gap(rng);
@@ -417,11 +417,11 @@ TEST_CASE("Krauss through MapStep: the common-branch pass gives next_speed's bit
     // sample_points plus one vehicle for each case the common branch refuses (closer than s0,
     // no room to brake, emergency refinement) or treats specially (free road, standstill snap),
     // 909 vehicles in all: three full blocks of 256 and a partial one.
-    std::vector<Point> pts = sample_points(41, 300);
+    std::vector<KraussPoint> pts = sample_points(41, 300);
     const double inf = std::numeric_limits<double>::infinity();
-    for (const Point special : {Point{15.0, 0.0, 3.0}, Point{5.0, 5.0, 1.0}, Point{5.0, 0.0, 0.0005},
-                                Point{10.0, 10.0, inf}, Point{0.0, 0.0, 2.5004}, Point{13.0, 2.0, 2.6},
-                                Point{0.0, 0.0, 0.0}, Point{20.0, 19.0, 2.5}, Point{8.0, 0.0, 6.0}})
+    for (const KraussPoint special : {KraussPoint{15.0, 0.0, 3.0}, KraussPoint{5.0, 5.0, 1.0}, KraussPoint{5.0, 0.0, 0.0005},
+                                KraussPoint{10.0, 10.0, inf}, KraussPoint{0.0, 0.0, 2.5004}, KraussPoint{13.0, 2.0, 2.6},
+                                KraussPoint{0.0, 0.0, 0.0}, KraussPoint{20.0, 19.0, 2.5}, KraussPoint{8.0, 0.0, 6.0}})
         pts.push_back(special);
     const std::size_t n = pts.size();
     auto same_bound = KraussParameters<>::deterministic();

@@ -10,6 +10,7 @@
 
 #include <traad/core/state.hpp>
 #include <traad/models/idm.hpp>
+#include <traad/road/open_lane.hpp>
 #include <traad/road/ring_road.hpp>
 
 namespace traad::test {
@@ -68,6 +69,15 @@ std::size_t keep_away_from_clip(TrafficState<double>& s, const Road& road, const
 template <class M>
 double scale_of(const M& m) {
     return std::max(1.0, m.cwiseAbs().maxCoeff());
+}
+
+// A led lane whose leader brakes to a stop and pulls away again, and four followers on it
+// (the CVODES tests: events, sensitivities through the stop).
+inline OpenLane braking_lane() {
+    return OpenLane{LeaderProfile{60.0, 1.0, {15.0, 12.0, 6.0, 0.0, 0.0, 3.0, 8.0}}};
+}
+inline TrafficState<double> braking_lane_start() {
+    return TrafficState<double>({40.0, 20.0, 0.0, -20.0}, {15.0, 15.0, 14.0, 15.0});
 }
 
 }  // namespace traad::test
