@@ -6,6 +6,9 @@
 //   dense_dual     step + StepJacobian by all 2N dual directions (jacobian::DenseDual), O(N²)
 //   dense_analytic the paper's way: analytic entries written into a zeroed 2N×2N matrix, O(N²)
 //   finite_diff    step + StepJacobian by coloured central differences
+//   analytic_<scheme>  the hand-derived StepJacobian of the other single-stage integrators on the
+//                  same states: semi-implicit Euler and ballistic (IDM), the map step (Krauss
+//                  with σ = 0, Newell) and SUMO's update (SumoIdm); the A/B of the generic driver
 //
 // Inputs are 8 states of a developed stop-and-go wave, cycled; buffers are reused, so no
 // allocation happens inside the timed loop. Counters: "vehicles" per second (items).
@@ -74,6 +77,36 @@ void dense_analytic(benchmark::State& state) {
     state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
 }
 
+// The Analytic StepJacobian of `model` stepped by `integrator` on the IDM ring's states.
+template <class Model, class Integrator>
+void analytic_scheme(benchmark::State& state, const Model& model, const Integrator& integrator) {
+    const auto n = static_cast<std::size_t>(state.range(0));
+    const traad::bench::RingInputs in(n);
+    traad::jacobian::Analytic policy;
+    traad::StepJacobian<double> J;
+    traad::TrafficState<double> out;
+    std::size_t k = 0;
+    for (auto _ : state) {
+        traad::step(model, in.ring, integrator, in.state(k++), 0.0, out, J, policy);
+        benchmark::DoNotOptimize(J.vv.data());
+        benchmark::DoNotOptimize(out.v.data());
+        benchmark::ClobberMemory();
+    }
+    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
+}
+
+void analytic_semi_implicit(benchmark::State& s) {
+    analytic_scheme(s, traad::Idm<>{traad::IdmParameters<>::flow_highway()}, traad::SemiImplicitEuler{0.1});
+}
+void analytic_ballistic(benchmark::State& s) {
+    analytic_scheme(s, traad::Idm<>{traad::IdmParameters<>::flow_highway()}, traad::Ballistic{0.1});
+}
+void analytic_map_krauss(benchmark::State& s) {
+    analytic_scheme(s, traad::Krauss<>{traad::KraussParameters<>::deterministic()}, traad::MapStep{0.1});
+}
+void analytic_map_newell(benchmark::State& s) { analytic_scheme(s, traad::Newell<>{}, traad::MapStep{0.1}); }
+void analytic_sumo(benchmark::State& s) { analytic_scheme(s, traad::SumoIdm<>{}, traad::SumoEuler{0.1}); }
+
 void analytic(benchmark::State& s) { bench_policy<traad::jacobian::Analytic>(s); }
 void dual(benchmark::State& s) { bench_policy<traad::jacobian::Dual>(s); }
 void coloured_dual(benchmark::State& s) { bench_policy<traad::jacobian::ColouredDual>(s); }
@@ -93,5 +126,10 @@ BENCHMARK(coloured_dual)->Apply(sizes);
 BENCHMARK(finite_diff)->Apply(sizes);
 BENCHMARK(dense_analytic)->Apply(sizes);
 BENCHMARK(dense_dual)->Apply(sizes);
+BENCHMARK(analytic_semi_implicit)->Apply(sizes);
+BENCHMARK(analytic_ballistic)->Apply(sizes);
+BENCHMARK(analytic_map_krauss)->Apply(sizes);
+BENCHMARK(analytic_map_newell)->Apply(sizes);
+BENCHMARK(analytic_sumo)->Apply(sizes);
 
 BENCHMARK_MAIN();
