@@ -30,7 +30,7 @@
 #include "traad/integrators/rk4.hpp"
 #include "traad/integrators/semi_implicit_euler.hpp"
 #include "traad/integrators/sumo_euler.hpp"
-#include "traad/integrators/vehicle_update.hpp"
+#include "traad/integrators/single_stage.hpp"
 #include "traad/io/dataset.hpp"
 #include "traad/jacobian/colouring.hpp"
 #include "traad/jacobian/policies.hpp"

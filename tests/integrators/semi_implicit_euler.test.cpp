@@ -9,7 +9,7 @@
 #include <numeric>
 
 #include <traad/integrators/semi_implicit_euler.hpp>
-#include <traad/integrators/vehicle_update.hpp>
+#include <traad/integrators/single_stage.hpp>
 #include <traad/models/idm.hpp>
 #include <traad/road/open_lane.hpp>
 #include <traad/road/ring_road.hpp>

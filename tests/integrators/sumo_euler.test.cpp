@@ -26,6 +26,8 @@
 
 #include "support/scenarios.hpp"
 
+#include "support/sumo_parameters.hpp"
+
 namespace {
 
 using traad::StepJacobian;
@@ -34,11 +36,7 @@ using traad::SumoIdm;
 using traad::SumoIdmParameters;
 using traad::TrafficState;
 
-SumoIdmParameters<> flow_with(double stepping) {
-    auto p = SumoIdmParameters<>::flow();
-    p.stepping = stepping;
-    return p;
-}
+using traad::test::flow_with;
 
 // True when no vehicle's finalised speed has a kink within ±h of its inputs (FD is valid).
 bool smooth_rows(const SumoIdm<>& m, const TrafficState<double>& s, const traad::Leaders<double>& l, double dt) {
@@ -115,8 +113,9 @@ TEST_CASE("SumoEuler: speed from the map, then x' = x + v' dt with the new speed
     StepJacobian<double> J;
     CHECK_THROWS_AS(SumoEuler{0.1}.advance_with_jacobian(m, ring, fast, 0.0, untouched, l, J), traad::InvalidArgument);
     CHECK_THROWS_AS(SumoEuler{0.0}, traad::InvalidArgument);
-    static_assert(!traad::SumoSpeedModel<traad::Idm<>>, "SumoEuler refuses an ODE model");
-    static_assert(traad::SumoSpeedModel<SumoIdm<>>);
+    static_assert(!traad::IntegratorFor<SumoEuler, traad::Idm<>, traad::RingRoad>, "SumoEuler refuses an ODE model");
+    static_assert(traad::MapModel<SumoIdm<>>, "SUMO's IDM is a map model");
+    static_assert(std::is_same_v<SumoEuler, traad::MapStep>, "SUMO's update is the map step");
 }
 
 TEST_CASE("SumoEuler: the step's kernel (K fixed for 1..4, either power) gives the model's bits") {

@@ -19,6 +19,8 @@
 #include <traad/road/ring_road.hpp>
 #include <traad/sim/rollout.hpp>
 
+#include "support/sumo_parameters.hpp"
+
 namespace {
 
 using traad::SumoEuler;
@@ -26,11 +28,7 @@ using traad::SumoIdm;
 using traad::SumoIdmParameters;
 using traad::TrafficState;
 
-SumoIdmParameters<> flow_with(double stepping) {
-    auto p = SumoIdmParameters<>::flow();
-    p.stepping = stepping;
-    return p;
-}
+using traad::test::flow_with;
 
 constexpr int kDirections = 9;
 using D = traad::Dual<double, kDirections>;

@@ -19,8 +19,7 @@
 /// `Dual` differentiates the integrator's per-vehicle update `vehicle_step(kernel, x, v,
 /// spacing, v_lead)` with the four directions (x_i, v_i, x_L, v_L), entering the spacing
 /// through the road contract ∂spacing/∂x_i = −1, ∂spacing/∂x_L = +1 (road/leaders.hpp), and
-/// passes the vehicle's `VehicleContext` {t, i} to integrators that take one (a map step
-/// driving a stochastic model); the loop runs over vehicles on plain arrays, so the compiler
+/// passes the vehicle's `VehicleContext` {t, i} (the key of a stochastic model's draws); the loop runs over vehicles on plain arrays, so the compiler
 /// vectorises it across vehicles.
 /// `ColouredDual`, `DenseDual` and `FiniteDifference` treat the whole step — road included —
 /// as a black box of the state, which is what a generic AD tool does.
@@ -36,7 +35,6 @@
 #include "traad/core/errors.hpp"
 #include "traad/core/random.hpp"
 #include "traad/core/state.hpp"
-#include "traad/integrators/vehicle_update.hpp"
 #include "traad/jacobian/colouring.hpp"
 #include "traad/jacobian/step_jacobian.hpp"
 #include "traad/road/leaders.hpp"
@@ -167,8 +165,7 @@ private:
                 const D vi(v[i], {0.0, 1.0, 0.0, 0.0});
                 const D si(spacing[i], {own - 1.0, 0.0, other, 0.0});
                 const D li(v_lead[i], {0.0, own, 0.0, other});
-                const auto next = traad::detail::call_vehicle_step(integrator, kernel, xi, vi, si, li,
-                                                                   VehicleContext{t, i});
+                const auto next = integrator.vehicle_step(kernel, xi, vi, si, li, VehicleContext{t, i});
                 jxx[i] = next.x.d[0];
                 jxv[i] = next.x.d[1];
                 jlxx[i] = next.x.d[2];

@@ -85,6 +85,9 @@ concept ModelWithKernel = requires(const M& m) {
 
 }  // namespace detail
 
+/// Which of the two kinds a model is: an ODE model (an acceleration) or a map model (a next speed).
+enum class ModelKind { ode, map };
+
 /// A continuous-time car-following model: acceleration (m/s²) from speed, leader speed, gap.
 template <class M>
 concept OdeModel = detail::ModelWithKernel<M, true>;

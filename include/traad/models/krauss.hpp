@@ -83,9 +83,11 @@
 /// the step constants' reciprocals (1/B, 8 dt/B, 1/(2 dt), 1/dt, 1/(2b)) are loop invariants,
 /// hoisted, so a vehicle costs two divisions ((G − h)/(n dt + τ) and b_req, whose two cases
 /// share one) and one square root; the discriminant and h are factored to a few fused
-/// multiply-adds. With σ = 0 the kernel also offers the update's common branch in two stages
-/// (`common_safe_speed`, `common_speed`), which `MapStep` runs over blocks of vehicles before
-/// the full update of the few vehicles the branch refuses (docs/models.md, "Performance").
+/// multiply-adds. With σ = 0 the kernel also offers `next_speeds`, the map step's fast path over
+/// a block of vehicles: the update's common branch in two stages (`common_safe_speed`,
+/// `common_speed`), each a branch-free loop that vectorises, then the full update of the few
+/// vehicles the branch refuses (docs/models.md, "Performance"); `SingleStage`
+/// (integrators/single_stage.hpp) calls it for every block of `speed_block` vehicles.
 
 #include <array>
 #include <cmath>
@@ -97,6 +99,7 @@
 #include <type_traits>
 
 #include "traad/autodiff/dual.hpp"
+#include "traad/core/config.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/math.hpp"
 #include "traad/core/random.hpp"
@@ -339,9 +342,39 @@ struct KraussKernel {
         }
     }
 
-    /// The common branch of `next_speed`, in two stages for integrators that run each over a
-    /// block of vehicles (`MapStep`): two short dependency chains (the square root and the
-    /// division are in the first) keep more vehicles in flight than one long one.
+    /// The most vehicles one call of `next_speeds` takes.
+    static constexpr std::size_t speed_block = 256;
+
+    /// v' of `count` <= speed_block vehicles (numbers first..first+count−1 of the state, at the
+    /// step from time t) from their speeds, spacings and leader speeds: the common branch for the
+    /// whole block in two stages, then `next_speed` for the vehicles it refuses. The same bits as
+    /// `next_speed` for every vehicle. `speed` must not overlap the inputs.
+    void next_speeds(std::size_t count, std::size_t first, double t, double dt, const double* v,
+                     const double* spacing, const double* v_lead, double* speed) const
+        requires(!Dawdle && std::is_same_v<T, double>)
+    {
+        std::array<double, speed_block> v_safe, room;
+        std::array<double, speed_block> refused;  // 1 or 0, doubles: the vector width of the speeds
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t j = 0; j < count; ++j) common_safe_speed(spacing[j] - length, v_lead[j], dt, v_safe[j], room[j]);
+        std::size_t refusals = 0;
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t j = 0; j < count; ++j) {
+            double v_new = 0.0;
+            const bool ok = common_speed(v[j], spacing[j] - length, v_safe[j], room[j], dt, v_new);
+            speed[j] = v_new;
+            refused[j] = ok ? 0.0 : 1.0;
+            refusals += ok ? 0 : 1;
+        }
+        if (refusals == 0) return;
+        for (std::size_t j = 0; j < count; ++j)
+            if (refused[j] != 0.0)
+                speed[j] = next_speed(v[j], v_lead[j], spacing[j] - length, dt, VehicleContext{t, first + j});
+    }
+
+    /// The common branch of `next_speed`, in two stages that `next_speeds` runs each over a
+    /// block of vehicles: two short dependency chains (the square root and the division are in
+    /// the first) keep more vehicles in flight than one long one.
     /// Stage 1: the safe speed v_safe (m/s) and G, the distance available for braking (m),
     /// from gap s (m) and leader speed v_l (m/s).
     void common_safe_speed(double gap, double v_lead, double dt, double& v_safe, double& room) const

@@ -31,9 +31,6 @@
 
 namespace traad {
 
-/// An ODE model (an acceleration) or a map model (a next speed).
-enum class ModelKind { ode, map };
-
 /// A registered model behind a virtual call: double scalars, no parameter derivatives.
 template <ModelKind Kind>
 class AnyModel {

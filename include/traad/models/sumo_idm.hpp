@@ -1,9 +1,10 @@
 #pragma once
 /// \file
-/// SUMO 1.15's IDM as a discrete speed map (`SumoIdm`), to be driven by `SumoEuler`
-/// (integrators/sumo_euler.hpp): the next speed v' of a vehicle from its speed v, its leader's
-/// speed v_l and its gap s, exactly as SUMO computes it — same operations, same order, so that
-/// traad and `sumo` give the same trajectories (docs/validation.md).
+/// SUMO 1.15's IDM as a discrete speed map (`SumoIdm`, a map model), to be driven by
+/// `SumoEuler` (integrators/sumo_euler.hpp: SUMO's name for `MapStep`): the next speed v' of a
+/// vehicle from its speed v, its leader's speed v_l and its gap s, exactly as SUMO computes it —
+/// same operations, same order, so that traad and `sumo` give the same trajectories
+/// (docs/validation.md).
 ///
 /// The IDM loop (MSCFModel_IDM::_v) with K = max(1, int(dt/stepping + 0.5)) sub-steps, starting
 /// from u = v, g = s:
@@ -91,7 +92,9 @@
 #include "traad/autodiff/dual.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/math.hpp"
+#include "traad/core/random.hpp"
 #include "traad/core/state.hpp"
+#include "traad/models/concepts.hpp"
 #include "traad/models/idm.hpp"
 
 namespace traad {
@@ -302,6 +305,30 @@ struct SumoIdmKernel {
     SumoSpeedDerivatives derivatives(double v, double v_lead, double gap, double dt, bool parameters) const {
         static_assert(std::is_same_v<T, double>, "hand-derived derivatives need double parameters");
         return parameters ? derive<9>(v, v_lead, gap, dt) : derive<3>(v, v_lead, gap, dt);
+    }
+
+    /// The map-model form of `next_speed` (models/concepts.hpp): SUMO's IDM draws nothing, so the
+    /// vehicle's context is not used.
+    template <class S>
+    promote_t<S, T> next_speed(const S& v, const S& v_lead, const S& gap, double dt, const VehicleContext&) const {
+        return next_speed(v, v_lead, gap, dt);
+    }
+
+    /// v' and its hand-derived partials in gap, own speed and leader speed (the map model's
+    /// override of the dual default, models/derivatives.hpp).
+    SpeedPartials<double> partials(double v, double v_lead, double gap, double dt, const VehicleContext&) const
+        requires std::is_same_v<T, double>
+    {
+        const auto d = derive<3>(v, v_lead, gap, dt);
+        return {d.speed, d.d_gap, d.d_speed, d.d_leader_speed};
+    }
+
+    /// ∂v'/∂θ for the seven IDM parameters, hand-derived (`IdmParameter` order).
+    std::array<double, 7> parameter_partials(double v, double v_lead, double gap, double dt,
+                                             const VehicleContext&) const
+        requires std::is_same_v<T, double>
+    {
+        return derive<9>(v, v_lead, gap, dt).d_parameters;
     }
 
 private:

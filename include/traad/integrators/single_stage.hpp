@@ -1,0 +1,380 @@
+#pragma once
+/// \file
+/// `SingleStage<Scheme, Kind>`: the one driver of every single-stage integrator (explicit and
+/// semi-implicit Euler, ballistic, the map step). A scheme says only how one vehicle moves; the
+/// driver does the rest — dt and its validation, the forward step for any scalar, the
+/// hand-derived step Jacobian and the parameter Jacobian (docs/architecture.md, "Integrators").
+///
+/// A single-stage scheme moves vehicle i from its own (x, v) and the model's output m for it:
+/// m = a(v, v_L, s) for an ODE model (m/s²), m = v'(v, v_L, s; dt, ctx) for a map model (m/s).
+/// It derives from `SingleStage<Scheme, Kind>` (`using SingleStage::SingleStage;`), Kind being
+/// `ModelKind::ode` or `ModelKind::map` (the models it accepts), and supplies
+///
+///   - `static constexpr const char* name` (error messages);
+///   - `template <class S> static VehicleUpdate<S> update(const S& x, const S& v, const S& m,
+///     double dt)`: the new position and speed, for any scalar S (double or a dual);
+///   - optionally `static LocalPartials local_partials(double x, double v, double m, double dt)`:
+///     `update`'s result and its partials X_v = ∂x'/∂v, X_m = ∂x'/∂m, V_v = ∂v'/∂v, V_m = ∂v'/∂m
+///     (∂x'/∂x = 1 and ∂v'/∂x = 0 for every scheme). Without it, one dual pass through `update`
+///     gives them (`detail::dual_local_partials`); tests/integrators/single_stage.test.cpp
+///     checks every scheme's hand partials against that default;
+///   - optionally `static constexpr bool uniform_position_rows = true` when x' = x + v dt, whose
+///     position rows [1, dt | 0, 0] the step Jacobian then stores as two numbers;
+///   - optionally `static VehicleBlocks blocks(double x, double v, const ModelPartials& p, double
+///     dt)`: the update and its two 2×2 blocks written out from the model's partials, which the
+///     driver then uses instead of the chain rule below (the same numbers with fewer selects:
+///     explicit and semi-implicit Euler, whose clip zeroes a whole speed row). The test checks
+///     them against the chain rule through `local_partials`.
+///
+/// The step Jacobian is the chain rule through m, with the model's partials m_s, m_v, m_vL
+/// (hand-derived or by duals: models/derivatives.hpp) and ∂s/∂x_i = −1, ∂s/∂x_L = +1:
+///
+///     self   [1 − X_m m_s, X_v + X_m m_v;  −V_m m_s, V_v + V_m m_v]
+///     leader [    X_m m_s,       X_m m_vL;   V_m m_s,       V_m m_vL]
+///
+/// and ∂(x', v')/∂θ = (X_m, V_m)·∂m/∂θ. A local partial that is exactly 0 contributes exactly 0
+/// (a selected zero, not a product: at a gap of 0 the model's m_s is infinite and 0·∞ is NaN), so
+/// a clipped speed's row is zero as the `Dual` policy finds it.
+///
+/// A model may state a precondition on the state (`model.check_speeds(state, context)`, SUMO's
+/// IDM: no vehicle faster than its desired speed); `advance` and `advance_with_jacobian` call
+/// it before anything changes. A map kernel may offer a batched fast path for doubles,
+/// `next_speeds(count, first, t, dt, v, spacing, v_lead, speed)` for blocks of at most
+/// `Kernel::speed_block` vehicles (Krauss with σ = 0: models/krauss.hpp); the forward step uses
+/// it and gives the same bits as the per-vehicle loop.
+
+#include <algorithm>
+#include <array>
+#include <cstddef>
+#include <string_view>
+#include <type_traits>
+
+#include "traad/autodiff/dual.hpp"
+#include "traad/core/config.hpp"
+#include "traad/core/errors.hpp"
+#include "traad/core/math.hpp"
+#include "traad/core/random.hpp"
+#include "traad/core/state.hpp"
+#include "traad/jacobian/step_jacobian.hpp"
+#include "traad/models/concepts.hpp"
+#include "traad/models/derivatives.hpp"
+#include "traad/road/leaders.hpp"
+
+namespace traad {
+
+/// The new position (m) and speed (m/s) of one vehicle.
+template <class S>
+struct VehicleUpdate {
+    S x;
+    S v;
+};
+
+/// One vehicle's update (x', v') from (x, v, m) and its local partials (SingleStage's file comment).
+struct LocalPartials {
+    double x;    ///< x', m
+    double v;    ///< v', m/s
+    double x_v;  ///< ∂x'/∂v, s
+    double x_m;  ///< ∂x'/∂m (s² for an acceleration, s for a speed)
+    double v_v;  ///< ∂v'/∂v
+    double v_m;  ///< ∂v'/∂m (s for an acceleration, 1 for a speed)
+};
+
+/// The model's output m for one vehicle and its partials in gap, own speed and leader speed.
+struct ModelPartials {
+    double m;               ///< a (m/s²) or v' (m/s)
+    double d_gap;           ///< ∂m/∂s
+    double d_speed;         ///< ∂m/∂v
+    double d_leader_speed;  ///< ∂m/∂v_L
+};
+
+/// One vehicle's update and its self and leader blocks (`StepJacobian`'s entries for row i).
+struct VehicleBlocks {
+    double x, v;                ///< x' (m), v' (m/s)
+    double xx, xv, vx, vv;      ///< ∂(x', v')/∂(x_i, v_i)
+    double lxx, lxv, lvx, lvv;  ///< ∂(x', v')/∂(x_L, v_L)
+};
+
+namespace detail {
+
+/// `Scheme::update`'s value and local partials by one dual pass (directions v, m).
+template <class Scheme>
+LocalPartials dual_local_partials(double x, double v, double m, double dt) {
+    using D = Dual<double, 2>;
+    const auto next = Scheme::update(D(x), seed<2>(v, 0), seed<2>(m, 1), dt);
+    return {next.x.v, next.v.v, next.x.d[0], next.x.d[1], next.v.d[0], next.v.d[1]};
+}
+
+/// The product of a local partial and a model partial, exactly 0 where the local one is 0.
+inline double chain(double local, double model) { return local == 0.0 ? 0.0 : local * model; }
+
+/// The blocks by the chain rule through m (file comment) from the local and the model's partials.
+inline VehicleBlocks chain_rule_blocks(const LocalPartials& s, const ModelPartials& p) {
+    const double v_s = chain(s.v_m, p.d_gap), x_s = chain(s.x_m, p.d_gap);
+    return {s.x,
+            s.v,
+            1.0 - x_s,
+            s.x_v + chain(s.x_m, p.d_speed),
+            -v_s,
+            s.v_v + chain(s.v_m, p.d_speed),
+            x_s,
+            chain(s.x_m, p.d_leader_speed),
+            v_s,
+            chain(s.v_m, p.d_leader_speed)};
+}
+
+/// `model.with_kernel(dt, f)` (a kernel for this step's dt, e.g. SumoIdm's with its sub-step
+/// count fixed at compile time) when the model offers it, else `model.with_kernel(f)`.
+template <class Model, class F>
+decltype(auto) with_step_kernel(const Model& model, double dt, F&& f) {
+    if constexpr (requires { model.with_kernel(dt, f); })
+        return model.with_kernel(dt, std::forward<F>(f));
+    else
+        return model.with_kernel(std::forward<F>(f));
+}
+
+/// The model's own precondition on a state, when it has one (SumoIdm's speed limit).
+template <class Model, class S>
+void check_model_state(const Model& model, const TrafficState<S>& state, std::string_view context) {
+    if constexpr (requires { model.check_speeds(state, context); }) model.check_speeds(state, context);
+}
+
+}  // namespace detail
+
+/// The driver of a single-stage scheme (file comment): derive `Scheme` from `SingleStage<Scheme, Kind>`.
+template <class Scheme, ModelKind Kind>
+class SingleStage {
+public:
+    /// The step Jacobian has the `StepJacobian` sparsity (own state and leader's only).
+    static constexpr bool single_stage = true;
+
+    /// Throws InvalidArgument unless dt is finite and > 0 (s).
+    explicit SingleStage(double dt) : dt_(dt) { detail::require_positive(Scheme::name, "dt", dt); }
+    double dt() const noexcept { return dt_; }
+
+    /// The new position and speed of one vehicle from its position x, speed v, spacing to its
+    /// leader, the leader's speed and its context (the key of a stochastic model's draws), for
+    /// any scalar S (double or a dual). `advance` is this function applied to every vehicle; the
+    /// `Dual` policy differentiates it.
+    template <class Kernel, class S>
+        requires(Kind == ModelKind::ode ? OdeKernel<Kernel> : MapKernel<Kernel>)
+    VehicleUpdate<S> vehicle_step(const Kernel& kernel, const S& x, const S& v, const S& spacing, const S& v_lead,
+                                  const VehicleContext& context = {0.0, 0}) const {
+        return Scheme::update(x, v, model_output(kernel, v, v_lead, S(spacing - kernel.length), context), dt_);
+    }
+
+    /// One step from `in` at time t (s) into `out` (which may alias `in`), for any scalar S.
+    template <class Model, class Road, class S>
+        requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
+    void advance(const Model& model, const Road& road, const TrafficState<S>& in, double t, TrafficState<S>& out,
+                 Leaders<S>& leaders) const {
+        static_assert(std::is_same_v<promote_t<S, typename Model::Scalar>, S>,
+                      "the state scalar must carry the model's scalar (use a dual state with dual parameters)");
+        require_consistent_sizes(in, "advance: in");  // before the road reads it (any road)
+        detail::check_model_state(model, in, Scheme::name);
+        road.leaders(in, t, leaders);
+        const std::size_t n = in.size();
+        out.resize(n);
+        const S* x = in.x.data();
+        const S* v = in.v.data();
+        const S* spacing = leaders.spacing.data();
+        const S* v_lead = leaders.v_lead.data();
+        S* x_out = out.x.data();
+        S* v_out = out.v.data();
+        detail::with_step_kernel(model, dt_, [&](const auto kernel) TRAAD_FLATTEN {
+            if constexpr (std::is_same_v<S, double> && has_batched_speeds<std::remove_cvref_t<decltype(kernel)>>)
+                batched_speeds(kernel, n, t, x, v, spacing, v_lead, x_out, v_out);
+            else
+                each_vehicle(*this, kernel, n, t, x, v, spacing, v_lead, x_out, v_out);
+        });
+    }
+
+    /// One step and its hand-derived step Jacobian (and, if `params` is given, ∂(x', v')/∂θ).
+    template <class Model, class Road>
+        requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
+    void advance_with_jacobian(const Model& model, const Road& road, const TrafficState<double>& in, double t,
+                               TrafficState<double>& out, Leaders<double>& leaders, StepJacobian<double>& J,
+                               ParameterJacobian<double>* params = nullptr) const {
+        static_assert(std::is_same_v<typename Model::Scalar, double>, "analytic Jacobians need double parameters");
+        detail::check_model_state(model, in, Scheme::name);
+        road.leaders(in, t, leaders);
+        const std::size_t n = in.size();
+        out.resize(n);
+        if constexpr (position_rows_uniform())
+            J.resize_uniform_position_rows(n, 1.0, dt_);  // x' = x + v dt: [1 dt | 0 0] for everyone
+        else
+            J.resize(n);
+        std::copy(leaders.index.begin(), leaders.index.end(), J.leader.begin());
+        detail::with_step_kernel(model, dt_, [&](const auto kernel) {
+            // Before `out` is written (in may alias out).
+            if (params) parameter_rows(model, kernel, t, in, leaders, *params);
+            rows(kernel, n, t, dt_, in.x.data(), in.v.data(), leaders.v_lead.data(), leaders.spacing.data(), J,
+                 out.x.data(), out.v.data());
+        });
+    }
+
+private:
+    // Whether the scheme declares x' = x + v dt (its `uniform_position_rows`).
+    static constexpr bool position_rows_uniform() {
+        if constexpr (requires { Scheme::uniform_position_rows; })
+            return Scheme::uniform_position_rows;
+        else
+            return false;
+    }
+
+    template <class Kernel, class S>
+    S model_output(const Kernel& kernel, const S& v, const S& v_lead, const S& gap, const VehicleContext& context) const {
+        if constexpr (Kind == ModelKind::ode)
+            return kernel.acceleration(v, v_lead, gap);
+        else
+            return kernel.next_speed(v, v_lead, gap, dt_, context);
+    }
+
+    // m and its partials in gap, own speed and leader speed (doubles).
+    template <class Kernel>
+    static ModelPartials model_partials(const Kernel& kernel, double v, double v_lead, double gap, double dt,
+                                        const VehicleContext& context) {
+        if constexpr (Kind == ModelKind::ode) {
+            const auto p = acceleration_partials(kernel, v, v_lead, gap);
+            return {p.acceleration, p.d_gap, p.d_speed, p.d_leader_speed};
+        } else {
+            const auto p = speed_partials(kernel, v, v_lead, gap, dt, context);
+            return {p.speed, p.d_gap, p.d_speed, p.d_leader_speed};
+        }
+    }
+
+    // A kernel with the batched speeds of the map step's fast path (file comment).
+    template <class Kernel>
+    static constexpr bool has_batched_speeds =
+        requires(const Kernel& k, std::size_t n, double t, const double* in, double* out) {
+            Kernel::speed_block;
+            k.next_speeds(n, n, t, t, in, in, in, out);
+        };
+
+    // The scheme's written-out blocks, when it has them.
+    static constexpr bool has_blocks = requires(const ModelPartials& p) { Scheme::blocks(0.0, 0.0, p, 0.0); };
+
+    static LocalPartials local(double x, double v, double m, double dt) {
+        if constexpr (requires { Scheme::local_partials(x, v, m, dt); })
+            return Scheme::local_partials(x, v, m, dt);
+        else
+            return detail::dual_local_partials<Scheme>(x, v, m, dt);
+    }
+
+    // Vehicles 0..n−1 through `vehicle_step` on plain arrays (x_out may be x, v_out may be v). The
+    // integrator and the kernel are copies: read through a reference, their constants could alias
+    // the output arrays and would be reloaded, not hoisted, in every iteration.
+    template <class Kernel, class S>
+    static void each_vehicle(const SingleStage g, const Kernel kernel, std::size_t n, double t, const S* x,
+                             const S* v, const S* spacing, const S* v_lead, S* x_out, S* v_out) {
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = 0; i < n; ++i) {
+            const auto next = g.vehicle_step(kernel, x[i], v[i], spacing[i], v_lead[i], VehicleContext{t, i});
+            x_out[i] = next.x;
+            v_out[i] = next.v;
+        }
+    }
+
+    // The map kernel's batched speeds, a block at a time, then the scheme's update: a block's
+    // inputs are all read before its outputs are written, so x_out may be x and v_out may be v.
+    template <class Kernel>
+    void batched_speeds(const Kernel kernel, std::size_t n, double t, const double* x, const double* v,
+                        const double* spacing, const double* v_lead, double* x_out, double* v_out) const {
+        constexpr std::size_t block = Kernel::speed_block;
+        std::array<double, block> m;
+        const double dt = dt_;
+        for (std::size_t begin = 0; begin < n; begin += block) {
+            const std::size_t count = std::min(block, n - begin);
+            kernel.next_speeds(count, begin, t, dt, v + begin, spacing + begin, v_lead + begin, m.data());
+            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+            for (std::size_t j = 0; j < count; ++j) {
+                const auto next = Scheme::update(x[begin + j], v[begin + j], m[j], dt);
+                x_out[begin + j] = next.x;
+                v_out[begin + j] = next.v;
+            }
+        }
+    }
+
+    // ∂(x', v')/∂θ = (X_m, V_m)·∂m/∂θ for every vehicle.
+    template <class Model, class Kernel>
+    void parameter_rows(const Model& model, const Kernel& kernel, double t, const TrafficState<double>& in,
+                        const Leaders<double>& leaders, ParameterJacobian<double>& params) const {
+        const std::size_t n = in.size();
+        params.resize(n, Model::num_parameters);
+        const double dt = dt_;
+        with_parameter_kernel(model, kernel, [&](const auto pk) {
+            for (std::size_t i = 0; i < n; ++i) {
+                const auto ri = static_cast<Eigen::Index>(i);
+                const double v = in.v[i], v_lead = leaders.v_lead[i];
+                const double gap = leaders.spacing[i] - kernel.length;
+                const VehicleContext context{t, i};
+                const LocalPartials s = local(in.x[i], v, model_output(kernel, v, v_lead, gap, context), dt);
+                if (s.x_m == 0.0 && s.v_m == 0.0) {  // the update does not depend on m here (a clip)
+                    params.dx.row(ri).setZero();
+                    params.dv.row(ri).setZero();
+                    continue;
+                }
+                const auto d = [&] {
+                    if constexpr (Kind == ModelKind::ode)
+                        return pk.parameter_partials(v, v_lead, gap);
+                    else
+                        return pk.parameter_partials(v, v_lead, gap, dt, context);
+                }();
+                for (std::size_t k = 0; k < d.size(); ++k) {
+                    const auto rk = static_cast<Eigen::Index>(k);
+                    params.dx(ri, rk) = detail::chain(s.x_m, d[k]);
+                    params.dv(ri, rk) = detail::chain(s.v_m, d[k]);
+                }
+            }
+        });
+    }
+
+public:
+    /// One vehicle's update and blocks: the scheme's own `blocks`, else the chain rule through
+    /// its local partials (file comment).
+    static VehicleBlocks vehicle_blocks(double x, double v, const ModelPartials& p, double dt) {
+        if constexpr (has_blocks) {
+            return Scheme::blocks(x, v, p, dt);
+        } else {
+            return detail::chain_rule_blocks(local(x, v, p.m, dt), p);
+        }
+    }
+
+private:
+    // The step and its Jacobian entries (file comment). Every array is read or written at index i
+    // only (x_out may be x, v_out may be v), so the loop has no loop-carried dependence. Flattened:
+    // with the scheme's and the model's partials inlined the loop vectorises (Ballistic's did not
+    // otherwise, at half the speed).
+    template <class Kernel>
+    TRAAD_FLATTEN static void rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x, const double* v,
+                     const double* v_lead, const double* spacing, StepJacobian<double>& J, double* x_out,
+                     double* v_out) {
+        const double len = kernel.length;
+        double* jvx = J.vx.data();
+        double* jvv = J.vv.data();
+        double* jlvx = J.lvx.data();
+        double* jlvv = J.lvv.data();
+        [[maybe_unused]] StepJacobian<double>::PositionRows pos{};
+        if constexpr (!position_rows_uniform()) pos = J.position_rows();
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = 0; i < n; ++i) {
+            const ModelPartials p = model_partials(kernel, v[i], v_lead[i], spacing[i] - len, dt, VehicleContext{t, i});
+            const VehicleBlocks b = vehicle_blocks(x[i], v[i], p, dt);
+            jvx[i] = b.vx;
+            jvv[i] = b.vv;
+            jlvx[i] = b.lvx;
+            jlvv[i] = b.lvv;
+            if constexpr (!position_rows_uniform()) {
+                pos.xx[i] = b.xx;
+                pos.xv[i] = b.xv;
+                pos.lxx[i] = b.lxx;
+                pos.lxv[i] = b.lxv;
+            }
+            x_out[i] = b.x;
+            v_out[i] = b.v;
+        }
+    }
+
+    double dt_;
+};
+
+}  // namespace traad
