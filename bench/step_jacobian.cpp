@@ -27,8 +27,10 @@
 
 namespace {
 
-template <class Policy>
-void bench_policy(benchmark::State& state) {
+// The step and its StepJacobian by `Policy` for `model` stepped by `integrator` on the IDM
+// ring's states (RingInputs: a developed wave of IDM vehicles).
+template <class Policy, class Model, class Integrator>
+void bench_jacobian(benchmark::State& state, const Model& model, const Integrator& integrator) {
     const auto n = static_cast<std::size_t>(state.range(0));
     const traad::bench::RingInputs in(n);
     Policy policy{};
@@ -36,12 +38,18 @@ void bench_policy(benchmark::State& state) {
     traad::TrafficState<double> out;
     std::size_t k = 0;
     for (auto _ : state) {
-        traad::step(in.idm, in.ring, in.euler, in.state(k++), 0.0, out, J, policy);
+        traad::step(model, in.ring, integrator, in.state(k++), 0.0, out, J, policy);
         benchmark::DoNotOptimize(J.vv.data());
         benchmark::DoNotOptimize(out.v.data());
         benchmark::ClobberMemory();
     }
     state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
+}
+
+// The IDM explicit-Euler step of the ring (RingInputs' own model and integrator) under `Policy`.
+template <class Policy>
+void bench_policy(benchmark::State& state) {
+    bench_jacobian<Policy>(state, traad::Idm<>{traad::IdmParameters<>::flow_highway()}, traad::ExplicitEuler{0.1});
 }
 
 void forward(benchmark::State& state) {
@@ -77,35 +85,19 @@ void dense_analytic(benchmark::State& state) {
     state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
 }
 
-// The Analytic StepJacobian of `model` stepped by `integrator` on the IDM ring's states.
-template <class Model, class Integrator>
-void analytic_scheme(benchmark::State& state, const Model& model, const Integrator& integrator) {
-    const auto n = static_cast<std::size_t>(state.range(0));
-    const traad::bench::RingInputs in(n);
-    traad::jacobian::Analytic policy;
-    traad::StepJacobian<double> J;
-    traad::TrafficState<double> out;
-    std::size_t k = 0;
-    for (auto _ : state) {
-        traad::step(model, in.ring, integrator, in.state(k++), 0.0, out, J, policy);
-        benchmark::DoNotOptimize(J.vv.data());
-        benchmark::DoNotOptimize(out.v.data());
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
-}
-
+// The Analytic StepJacobian of the other single-stage schemes on the same states.
+using traad::jacobian::Analytic;
 void analytic_semi_implicit(benchmark::State& s) {
-    analytic_scheme(s, traad::Idm<>{traad::IdmParameters<>::flow_highway()}, traad::SemiImplicitEuler{0.1});
+    bench_jacobian<Analytic>(s, traad::Idm<>{traad::IdmParameters<>::flow_highway()}, traad::SemiImplicitEuler{0.1});
 }
 void analytic_ballistic(benchmark::State& s) {
-    analytic_scheme(s, traad::Idm<>{traad::IdmParameters<>::flow_highway()}, traad::Ballistic{0.1});
+    bench_jacobian<Analytic>(s, traad::Idm<>{traad::IdmParameters<>::flow_highway()}, traad::Ballistic{0.1});
 }
 void analytic_map_krauss(benchmark::State& s) {
-    analytic_scheme(s, traad::Krauss<>{traad::KraussParameters<>::deterministic()}, traad::MapStep{0.1});
+    bench_jacobian<Analytic>(s, traad::Krauss<>{traad::KraussParameters<>::deterministic()}, traad::MapStep{0.1});
 }
-void analytic_map_newell(benchmark::State& s) { analytic_scheme(s, traad::Newell<>{}, traad::MapStep{0.1}); }
-void analytic_sumo(benchmark::State& s) { analytic_scheme(s, traad::SumoIdm<>{}, traad::SumoEuler{0.1}); }
+void analytic_map_newell(benchmark::State& s) { bench_jacobian<Analytic>(s, traad::Newell<>{}, traad::MapStep{0.1}); }
+void analytic_sumo(benchmark::State& s) { bench_jacobian<Analytic>(s, traad::SumoIdm<>{}, traad::SumoEuler{0.1}); }
 
 void analytic(benchmark::State& s) { bench_policy<traad::jacobian::Analytic>(s); }
 void dual(benchmark::State& s) { bench_policy<traad::jacobian::Dual>(s); }

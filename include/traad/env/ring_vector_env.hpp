@@ -182,7 +182,7 @@ private:
         const std::size_t begin = first * n_, end = last * n_;
         // Captured by value, so that the loop reads its pointers once; the six arrays are
         // distinct, and element j of each is read before it is written: the loop vectorises.
-        prototype_.idm().with_kernel([=](const auto kernel) {
+        prototype_.human_model().with_kernel([=](const auto kernel) {
             using Kernel = std::remove_cvref_t<decltype(kernel)>;
             TRAAD_NO_LOOP_CARRIED_DEPENDENCE
             for (std::size_t j = begin; j < end; ++j) {

@@ -51,9 +51,17 @@
 /// warm-up command (0 without a warm-up). A collision during the warm-up throws CollisionError.
 ///
 /// Episode hook. Before the warm-up, `reset` calls `reward.begin_episode(start)` when the reward
-/// is `EpisodeAware` (objectives/rewards.hpp), with start.equilibrium_speed = the IDM equilibrium
-/// speed at gap ℓ/N − l of the new road (`Idm::equilibrium_speed`; NaN for a road without
-/// `length()`). `DesiredVelocity::ring_equilibrium()` takes its target from it.
+/// is `EpisodeAware` (objectives/rewards.hpp), with start.equilibrium_speed = the humans'
+/// equilibrium speed at gap ℓ/N − l of the new road (`Idm::equilibrium_speed`; NaN for a road
+/// without `length()` or a model without `equilibrium_speed`). `DesiredVelocity::ring_equilibrium()`
+/// takes its target from it.
+///
+/// Humans. The humans (and the safety expert that gates the controlled vehicle) follow the IDM of
+/// the settings (`settings().idm`), unless the scenario has a `human_model()`: any ODE model with
+/// double parameters (`Ovm<>`, a model of your own), stepped by the same explicit Euler, its
+/// partials in the closed-loop gradients from models/derivatives.hpp. The vehicle length is the
+/// model's. `VectorEnv` of a ring with IDM humans is the structure-of-arrays specialisation; any
+/// other model runs through the generic vector.
 
 #include <algorithm>
 #include <cmath>
@@ -130,14 +138,31 @@ inline Krauss<double> safe_speed_model(const SafeSpeed& layer, double length) {
     return Krauss<double>{p};
 }
 
+/// The humans' model of a scenario: its `human_model()` when it has one (any ODE model: the OVM,
+/// a model of your own), else the IDM with its settings' parameters.
+template <class Sc>
+auto human_model_of(const Sc& scenario) {
+    if constexpr (requires { scenario.human_model(); })
+        return scenario.human_model();
+    else
+        return Idm<double>(scenario.settings().idm);
+}
+
 }  // namespace detail
 
-/// One controlled vehicle among IDM humans on the road of a `Scenario` (file comment).
+/// One controlled vehicle among human drivers (the IDM unless the scenario says otherwise) on the
+/// road of a `Scenario` (file comment).
 template <Scenario Sc, Objective Reward, FuelModel Fuel = PowerDemandFuel>
 class TrafficEnv {
 public:
     using ScenarioType = Sc;
     using Road = typename Sc::Road;
+    /// The humans' (and the safety expert's) car-following model: the scenario's `human_model()`,
+    /// by default the IDM of its settings (file comment).
+    using Human = decltype(detail::human_model_of(std::declval<const Sc&>()));
+    static_assert(OdeModel<Human> && std::is_same_v<typename Human::Scalar, double>,
+                  "TrafficEnv: the humans' model must be an ODE model with double parameters (explicit Euler "
+                  "steps it; its partials come from models/derivatives.hpp)");
 
     /// Everything one step produces, for a scalar S: double, or a dual whose derivatives are
     /// those with respect to the action (the state before the step is a constant).
@@ -165,8 +190,8 @@ public:
           settings_(scenario_.settings()),
           reward_(std::move(reward)),
           fuel_(std::move(fuel)),
-          idm_(settings_.idm),
-          safe_model_(detail::safe_speed_model(settings_.safe_speed, settings_.idm.length)),
+          human_(detail::human_model_of(scenario_)),
+          safe_model_(detail::safe_speed_model(settings_.safe_speed, human_.length())),
           euler_(settings_.dt),
           noise_scale_(settings_.noise * std::sqrt(settings_.dt)) {}
 
@@ -331,19 +356,20 @@ public:
         return controlled_update(x, v, spacing, v_lead, expert, safe, a, expert_drives);
     }
 
-    /// What the reward's episode hook is told about a new road (file comment): the IDM
-    /// equilibrium speed at gap ℓ/N − l for a road with a `length()`, else NaN.
+    /// What the reward's episode hook is told about a new road (file comment): the humans'
+    /// equilibrium speed at gap ℓ/N − l for a road with a `length()` and a model with an
+    /// `equilibrium_speed(gap)`, else NaN.
     EpisodeStart episode_start(const Road& road) const {
         EpisodeStart start;
-        if constexpr (requires { road.length(); }) {
+        if constexpr (requires { road.length(); human_.equilibrium_speed(1.0); }) {
             const double gap = road.length() / static_cast<double>(settings_.vehicles) - length();
-            start.equilibrium_speed = idm_.equilibrium_speed(gap);
+            start.equilibrium_speed = human_.equilibrium_speed(gap);
         }
         return start;
     }
 
     /// The humans' (and the safety expert's) car-following model.
-    const Idm<double>& idm() const noexcept { return idm_; }
+    const Human& human_model() const noexcept { return human_; }
 
     /// The environment's generator as it stands: `noise()` was drawn from it, the next step's
     /// noise will be (`draw_noise`). A copy replays the noise of the steps that follow.
@@ -404,7 +430,7 @@ private:
         return scenario;
     }
 
-    double length() const { return settings_.idm.length; }
+    double length() const { return human_.length(); }
     double time_of(std::size_t k) const noexcept { return static_cast<double>(k) * settings_.dt; }
 
     void require_running(const char* who) const {
@@ -428,11 +454,21 @@ private:
 
     StepStart<double> current() const { return {state_, leaders_, expert_, safe_speed_, noise_, total_steps_}; }
 
+    // The humans' acceleration (the expert's command) for any scalar: the model's own
+    // `acceleration` when it has one (the IDM: the same bits as its kernel's), else its kernel's.
+    template <class Sx>
+    Sx human_acceleration(const Sx& v, const Sx& v_lead, const Sx& gap) const {
+        if constexpr (requires { human_.acceleration(v, v_lead, gap); })
+            return human_.acceleration(v, v_lead, gap);
+        else
+            return human_.with_kernel([&](const auto& kernel) { return Sx(kernel.acceleration(v, v_lead, gap)); });
+    }
+
     // a_e and v_safe (+∞ without the safe-speed layer) of the controlled vehicle, any scalar.
     template <class Sx>
     std::pair<Sx, Sx> expert_and_safe_speed(const Sx& v, const Sx& spacing, const Sx& v_lead) const {
         const Sx gap = spacing - length();
-        const Sx expert = idm_.acceleration(v, v_lead, gap);
+        const Sx expert = human_acceleration(v, v_lead, gap);
         const Sx safe = settings_.safe_speed.enabled ? Sx(safe_model_.safe_speed(gap, v_lead, settings_.dt))
                                                      : Sx(std::numeric_limits<double>::infinity());
         return {expert, safe};
@@ -486,7 +522,7 @@ private:
         const Sx* spacing = from.leaders.spacing.data();
         const Sx* v_lead = from.leaders.v_lead.data();
         const double* noise = from.noise.data();
-        idm_.with_kernel([&](const auto kernel) {
+        human_.with_kernel([&](const auto kernel) {
             using Kernel = std::remove_cvref_t<decltype(kernel)>;
             for (std::size_t i = 0; i < n; ++i) {
                 if (i == c) continue;
@@ -590,7 +626,7 @@ private:
     EnvSettings settings_;
     Reward reward_;
     Fuel fuel_;
-    Idm<double> idm_;
+    Human human_;
     Krauss<double> safe_model_;  // its safe speed is the safe-speed layer's
     ExplicitEuler euler_;
     double noise_scale_;  // √dt σ, m/s²

@@ -18,12 +18,14 @@
 ///     scenario's `observe_vjp`, its leaders' part by `add_leaders_adjoint` on the leaders of s');
 ///     μ̃ = μ + w ∂R/∂u,  ∂J/∂ã = w ∂R/∂ã,  ∂J/∂u_prev = w ∂R/∂u_prev (the objective's
 ///     hand-derived gradient, objectives/rewards.hpp; all 0 after a collision, where r = 0).
-///  2. Humans (explicit Euler, x' = x + v dt, v' = max(0, v + (a_IDM + ξ) dt)): the local adjoints
+///  2. Humans (explicit Euler, x' = x + v dt, v' = max(0, v + (a + ξ) dt), a the humans' model):
+///     the local adjoints
 ///
 ///         ∂J/∂x_i = λ̃_x'_i,   ∂J/∂v_i = λ̃_x'_i dt + λ̃_v'_i (1 + dt ∂a/∂v) − w ∂R/∂ā_i / dt,
 ///         ∂J/∂spacing_i = λ̃_v'_i dt ∂a/∂s,   ∂J/∂v_lead_i = λ̃_v'_i dt ∂a/∂v_l
 ///
-///     with IDM's hand-derived partials (models/idm.hpp); the speed terms are 0 where the clip is
+///     with the model's partials (models/derivatives.hpp: IDM's hand-derived ones, duals for a
+///     model without them); the speed terms are 0 where the clip is
 ///     active (v'_i = 0, ties included), as explicit_euler.hpp's step Jacobian.
 ///  3. The controlled vehicle: one forward-mode pass of `TrafficEnv::controlled_step` with 5
 ///     directions (x_c, v_c, spacing_c, v_lead_c, a) gives ∂(x'_c, v'_c, u, ã)/∂(·) — the expert's
@@ -44,6 +46,7 @@
 #include "traad/core/errors.hpp"
 #include "traad/core/state.hpp"
 #include "traad/env/environment.hpp"
+#include "traad/models/derivatives.hpp"
 #include "traad/objectives/rewards.hpp"
 #include "traad/road/leaders.hpp"
 
@@ -103,10 +106,10 @@ public:
         double* gv = d_state_.v.data();
         double* g_spacing = leaders_.spacing.data();
         double* g_v_lead = leaders_.v_lead.data();
-        env.idm().with_kernel([&](const auto kernel) {
+        env.human_model().with_kernel([&](const auto kernel) {
             const double len = kernel.length;
             for (std::size_t i = 0; i < n; ++i) {
-                const auto p = kernel.partials(v[i], v_lead[i], spacing[i] - len);
+                const auto p = acceleration_partials(kernel, v[i], v_lead[i], spacing[i] - len);
                 // The clip (v' = 0, ties included) selects 0, never multiplies by it: 0·∞ is NaN.
                 const bool live = v_next[i] > 0.0;
                 const double w = v_bar[i] * dt;
