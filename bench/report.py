@@ -486,6 +486,42 @@ def closed_loop_section(path: pathlib.Path) -> list[str]:
     return out
 
 
+def limits_section(path: pathlib.Path) -> list[str]:
+    data = json.loads(path.read_text())
+    ctx = data["context"]
+    scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}
+    r = {}  # name -> the minimum over the repetitions (this VM's noise only ever adds time)
+    for b in data["benchmarks"]:
+        if b.get("run_type", "iteration") == "iteration":
+            t = b["real_time"] * scale[b["time_unit"]]
+            r[b["run_name"]] = min(r.get(b["run_name"], t), t)
+    out = ["## Limits: traad against hand-written loops of the same work (`bench/limits.cpp`)", "",
+           "One explicit-Euler IDM step of N vehicles on an open lane (FLOW's highway IDM, vehicles 20 ± 0.5 m",
+           "apart at 10–20 m/s, no clip), and the gradient of Σ v_T through T = 100 steps, each timed in",
+           "traad and in a plain structure-of-arrays loop of bench/limits.cpp (which checks itself against",
+           "traad at start-up). Goals of issue 17 in the last column.", "",
+           "| work | N | hand-written | traad | traad / hand-written | goal |", "|---|---|---|---|---|---|"]
+    pairs = [("forward step", "limit_forward", "traad_forward", {}),
+             ("step + compact Jacobian (Analytic)", "limit_jacobian", "traad_jacobian", {64: "≤ 1.3", 512: "≤ 1.1", 4096: "≤ 1.1"}),
+             ("gradient through 100 steps, J_k stored", "limit_chain", "traad_chain_stored", {512: "≤ 1.2", 4096: "≤ 1.2"}),
+             ("gradient through 100 steps, J_k recomputed", "limit_chain", "traad_chain_recomputed", {512: "≤ 1.2", 4096: "≤ 1.2"})]
+    for label, ref, ours, goals in pairs:
+        for n in (64, 512, 4096):
+            a, b = r.get(f"{ref}/{n}"), r.get(f"{ours}/{n}")
+            if a is None or b is None:
+                continue
+            out.append(f"| {label} | {n} | {fmt(a)} | {fmt(b)} | {b / a:.2f} | {goals.get(n, '—')} |")
+    out += ["", "| traad's gradient through 100 steps / its forward rollout | N = 512 | N = 4096 | goal |",
+            "|---|---|---|---|"]
+    for label, key in [("J_k stored", "traad_chain_stored"), ("J_k recomputed", "traad_chain_recomputed")]:
+        cells = [f"{r[f'{key}/{n}'] / r[f'traad_forward_rollout/{n}']:.2f}"
+                 if f"{key}/{n}" in r and f"traad_forward_rollout/{n}" in r else "—" for n in (512, 4096)]
+        out.append(f"| {label} | " + " | ".join(cells) + " | ≤ 3 |")
+    out += ["", f"Run at {ctx.get('date', '?')}, commit {ctx.get('commit', '?')}, load average "
+            f"{ctx.get('loadavg', '?')} (1, 5, 15 min); each time the minimum of 5 repetitions."]
+    return out
+
+
 def main() -> None:
     results = pathlib.Path(sys.argv[1])
     dst = pathlib.Path(sys.argv[2])
@@ -556,6 +592,9 @@ def main() -> None:
     closed = results / "closed_loop.json"
     if closed.exists():
         lines += [""] + closed_loop_section(closed)
+    limits = results / "limits.json"
+    if limits.exists():
+        lines += [""] + limits_section(limits)
     dst.write_text("\n".join(lines) + "\n")
     print(f"wrote {dst}")
 

@@ -23,6 +23,8 @@ for exe in "$build"/bench/*; do
   repetitions=1
   [ "$name" = env_step ] && repetitions=5
   [ "$name" = forward_throughput ] && repetitions=3
+  # limits: traad against its hand-written loops, the minimum of 5 (bench/report.py).
+  [ "$name" = limits ] && repetitions=5
   # closed_loop: the timed steps here, its memory runs below, each in its own process (max RSS
   # is a process's peak), merged into one JSON.
   filter="."
@@ -30,6 +32,7 @@ for exe in "$build"/bench/*; do
   echo "== $name (min time ${min_time} s, ${repetitions} repetition(s))"
   "$exe" --benchmark_min_time="$min_time" --benchmark_repetitions="$repetitions" \
     --benchmark_filter="$filter" --benchmark_context=commit="$commit" \
+    --benchmark_context=loadavg="$(cut -d' ' -f1-3 /proc/loadavg)" \
     --benchmark_out="$results/$name.json" --benchmark_out_format=json
   if [ "$name" = closed_loop ]; then
     parts=()
