@@ -1,4 +1,4 @@
-// Data-parallel PPO and TRPO (rl/data_parallel.hpp, mpi/data_parallel.hpp) under
+// Data-parallel PPO, TRPO and SHAC (rl/data_parallel.hpp, mpi/data_parallel.hpp) under
 // `mpirun -n 2`: every rank also trains the same run alone (one process, the default
 // DataParallel) and compares. Checks are CHECKs, never REQUIREs, so that every rank reaches
 // every collective call; a failure on any rank fails the test (main).
@@ -16,7 +16,9 @@
 
 #include "rl_tasks.hpp"
 #include "traad/mpi/data_parallel.hpp"
+#include "traad/env/ring_env.hpp"
 #include "traad/rl/ppo.hpp"
+#include "traad/rl/shac.hpp"
 #include "traad/rl/trpo.hpp"
 
 namespace {
@@ -135,6 +137,52 @@ TEST_CASE("data-parallel TRPO: the gradient, Fisher products, KL, surrogate and 
     CHECK(critic <= 1e-12);
     CHECK(same_on_every_rank(spread.policy_parameters()));
     CHECK(same_on_every_rank(spread.critic_parameters()));
+}
+
+TEST_CASE("data-parallel SHAC: the gathered windows are the one-process ones, the run agrees to rounding") {
+    using Env = traad::RingEnv<traad::DesiredVelocity>;
+    traad::RingScenario sc;
+    sc.env.gating = {true, 0.0};
+    sc.env.warmup_steps = 100;
+    sc.env.horizon = 120;  // an episode ends within the run: episode counts are summed too
+    const Env prototype{sc, traad::DesiredVelocity::ring_equilibrium()};
+    traad::ShacSettings s;
+    s.environments = 4;
+    s.horizon = 32;
+    s.actor_hidden = {8};
+    s.critic_hidden = {8};
+    s.critic_minibatches = 4;
+    s.critic_iterations = 4;
+    s.exploration_std = 0.1;
+    s.seed = 5;
+    traad::Shac<Env> alone(prototype, s);
+    s.parallel = traad::mpi::data_parallel(MPI_COMM_WORLD);
+    traad::Shac<Env> spread(prototype, s);
+    double worst_actor = 0.0, worst_critic = 0.0;
+    for (int k = 0; k < 5; ++k) {
+        const auto a = alone.iterate();
+        const auto b = spread.iterate();
+        CHECK(b.env_steps == a.env_steps);
+        CHECK(b.episodes == a.episodes);
+        CHECK(b.objective == doctest::Approx(a.objective).epsilon(1e-12));
+        if (k == 0) {
+            // The first iteration starts from the same parameters with the same windows: the critic
+            // (trained on the gathered rollout, no sum over ranks) is the one-process critic, bit
+            // for bit; the actor differs only by the grouping of its gradient's sum.
+            CHECK(spread.critic_parameters() == alone.critic_parameters());
+        }
+        worst_actor = std::max(worst_actor, relative_difference(alone.policy().parameters, spread.policy().parameters));
+        worst_critic = std::max(worst_critic, relative_difference(alone.critic_parameters(), spread.critic_parameters()));
+        CHECK(same_on_every_rank(spread.policy().parameters));
+        CHECK(same_on_every_rank(spread.critic_parameters()));
+    }
+    MESSAGE("SHAC on 2 ranks against one process, 5 iterations: max relative difference actor ", worst_actor,
+            ", critic ", worst_critic);
+    CHECK(worst_actor <= 1e-9);
+    CHECK(worst_critic <= 1e-9);
+    // Each rank stepped its own share: rank r's environments are running, the others untouched.
+    const auto [first, last] = s.parallel.share(4);
+    for (std::size_t b = 0; b < 4; ++b) CHECK(spread.env(b).running() == (b >= first && b < last));
 }
 
 TEST_CASE("data-parallel settings: bad input and checkpoints") {

@@ -26,6 +26,14 @@
 ///
 /// Buffers have the rollout's full size B·h (unused columns of short windows masked out), so a
 /// warm learner does not allocate. docs/rl.md lists the defaults and the choices.
+///
+/// Data-parallel runs (`settings.parallel`, rl/data_parallel.hpp; docs/mpi.md): rank r steps its
+/// share of the B environments (each seeded and explored as in one process) and computes their
+/// windows' actor gradients; `sum` adds the gradients (and the objective and episode counts) over
+/// the ranks before the clip and Adam's step, and `gather` hands every rank every window's
+/// columns, so the critic's targets, minibatches and the observation statistics are the
+/// one-process ones on every rank. Only the grouping of the actor gradient's sum depends on the
+/// rank count: K ranks agree with one process to rounding, amplified over the updates.
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -36,6 +44,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -43,6 +52,7 @@
 
 #include "traad/core/errors.hpp"
 #include "traad/env/closed_loop.hpp"
+#include "traad/rl/data_parallel.hpp"
 #include "traad/env/environment.hpp"
 #include "traad/env/random.hpp"
 #include "traad/rl/adam.hpp"
@@ -85,11 +95,13 @@ struct ShacSettings {
     double initial_action = 0.0;                     ///< the actor's output bias at the start, m/s²
     bool normalise_observations = true;              ///< running observation normalisation (clip ±10)
     std::uint64_t seed = 1;                          ///< the run's only seed
+    DataParallel parallel{};                         ///< this process's share of a data-parallel run (one rank by default)
 
     /// Throws InvalidArgument naming the field.
     void validate(const char* context) const {
         if (horizon == 0) detail::throw_invalid(context, "horizon", 0.0, "at least 1 step");
         if (environments == 0) detail::throw_invalid(context, "environments", 0.0, "at least 1");
+        parallel.validate(context, environments);
         if (!(gamma >= 0.0 && gamma <= 1.0)) detail::throw_invalid(context, "gamma", gamma, "a value in [0, 1]");
         if (!(lambda >= 0.0 && lambda <= 1.0)) detail::throw_invalid(context, "lambda", lambda, "a value in [0, 1]");
         for (std::size_t k = 0; k < actor_hidden.size(); ++k)
@@ -177,7 +189,8 @@ public:
         episodes_.assign(B, 0);
         episode_return_.assign(B, 0.0);
         window_steps_.assign(B, 0);
-        terminated_.assign(B, false);
+        terminated_.assign(B, 0);
+        std::tie(first_env_, last_env_) = settings_.parallel.share(B);
         returns_.assign(B, 0.0);
         explore_.assign(B, std::vector<double>(settings_.exploration_std > 0.0 ? H : 0, 0.0));
         for (std::size_t b = 0; b < B; ++b) noise_rng_.emplace_back(EnvRandom::derive_seed(settings_.seed, (1ULL << 63) + 1 + b));
@@ -242,8 +255,9 @@ public:
         st.iteration = ++iteration_;
         double return_sum = 0.0;
         mask_.setZero();
-        // 1. Rollout.
-        for (std::size_t b = 0; b < B; ++b) {
+        // 1. Rollout: this rank's environments (all of them in one process), then every rank's
+        // columns into every rank.
+        for (std::size_t b = first_env_; b < last_env_; ++b) {
             Env& env = envs_[b];
             if (!env.running()) {
                 env.reset(EnvRandom::derive_seed(EnvRandom::derive_seed(settings_.seed, b), episodes_[b]++));
@@ -253,7 +267,7 @@ public:
             returns_[b] = loops_[b].run(actor(), H, settings_.gamma, explore_[b]);
             const std::size_t n = loops_[b].steps();
             window_steps_[b] = n;
-            terminated_[b] = env.last().terminated;
+            terminated_[b] = env.last().terminated ? 1 : 0;
             for (std::size_t k = 0; k < n; ++k) {
                 const auto c = column(b, k);
                 rewards_[c] = loops_[b].reward(k);
@@ -264,20 +278,21 @@ public:
                 normalise(loops_[b].observation(k), observations_.col(c));
                 normalise(next, next_observations_.col(c));
             }
-            env_steps_ += n;
             if (!env.running()) {
                 ++st.episodes;
                 return_sum += episode_return_[b];
             }
         }
+        if (settings_.parallel.distributed()) gather_rollout();
+        for (std::size_t b = 0; b < B; ++b) env_steps_ += window_steps_[b];
         st.env_steps = env_steps_;
-        if (st.episodes > 0) st.mean_return = return_sum / static_cast<double>(st.episodes);
 
-        // 2. Actor: the analytic gradient of the windows' returns plus the terminal values.
+        // 2. Actor: the analytic gradient of the windows' returns plus the terminal values, summed
+        // over this rank's environments, then over the ranks (with the episode counts).
         const double steps = mask_.sum();
         actor_gradient_.setZero();
         double objective = 0.0;
-        for (std::size_t b = 0; b < B; ++b) {
+        for (std::size_t b = first_env_; b < last_env_; ++b) {
             const std::size_t n = window_steps_[b];
             double J = returns_[b];
             std::span<const double> terminal{};
@@ -293,6 +308,20 @@ public:
             objective += J;
             loops_[b].gradient(actor(), actor_gradient_, terminal);
         }
+        if (settings_.parallel.distributed()) {
+            const auto P = static_cast<std::size_t>(actor_gradient_.size());
+            sums_.resize(P + 3);
+            std::copy(actor_gradient_.data(), actor_gradient_.data() + P, sums_.begin());
+            sums_[P] = objective;
+            sums_[P + 1] = static_cast<double>(st.episodes);
+            sums_[P + 2] = return_sum;
+            settings_.parallel.sum(sums_);
+            std::copy(sums_.begin(), sums_.begin() + static_cast<std::ptrdiff_t>(P), actor_gradient_.data());
+            objective = sums_[P];
+            st.episodes = static_cast<std::size_t>(sums_[P + 1]);
+            return_sum = sums_[P + 2];
+        }
+        if (st.episodes > 0) st.mean_return = return_sum / static_cast<double>(st.episodes);
         st.objective = objective / steps;
         actor_gradient_ *= -1.0 / steps;  // ∇L = −∇(Σ J_b)/Σ n_b
         st.gradient_norm = clip_gradient_norm(actor_gradient_, settings_.max_gradient_norm);
@@ -333,6 +362,36 @@ private:
             actor().saved().normaliser.normalise(raw, out);
         else
             out = raw;
+    }
+
+    // Data-parallel: every rank's columns (environment b's H columns are b·H … b·H + H − 1, so
+    // rank q's are one contiguous block of each array) and window facts into every rank. From
+    // there on — the critic's targets and minibatches, the observation statistics — every rank
+    // computes what one process would (rl/data_parallel.hpp).
+    void gather_rollout() {
+        const DataParallel& par = settings_.parallel;
+        const std::size_t B = settings_.environments;
+        const auto blocks = [&](std::size_t bytes_per_environment) {
+            gather_bytes_.resize(par.ranks);
+            for (std::size_t q = 0; q < par.ranks; ++q) {
+                const auto [first, last] = DataParallel::share(B, q, par.ranks);
+                gather_bytes_[q] = (last - first) * bytes_per_environment;
+            }
+            return std::span<const std::size_t>(gather_bytes_);
+        };
+        const auto columns = [&](auto& m) {  // rows × B·H (or B·H): one environment's H columns contiguous
+            using Scalar = typename std::decay_t<decltype(m)>::Scalar;
+            const std::size_t bytes = static_cast<std::size_t>(m.size()) * sizeof(Scalar);
+            par.gather({reinterpret_cast<unsigned char*>(m.data()), bytes}, blocks(bytes / B));
+        };
+        columns(raw_next_);
+        columns(observations_);
+        columns(next_observations_);
+        columns(rewards_);
+        columns(mask_);
+        par.gather({reinterpret_cast<unsigned char*>(window_steps_.data()), B * sizeof(std::size_t)},
+                   blocks(sizeof(std::size_t)));
+        par.gather({terminated_.data(), B}, blocks(1));
     }
 
     // TD(λ) targets with the target critic, then the critic's minibatch steps.
@@ -381,7 +440,7 @@ private:
     std::vector<std::uint64_t> episodes_;      // episodes started per environment
     std::vector<double> episode_return_;       // Σ r of each running episode
     std::vector<std::size_t> window_steps_;    // n_b of the last window
-    std::vector<bool> terminated_;             // the last window ended in a collision
+    std::vector<unsigned char> terminated_;    // the last window ended in a collision (1), bytes: gathered
     std::vector<double> returns_;              // Σ γ^k r_k of each window
     std::vector<std::vector<double>> explore_;  // σ ε_k of each environment's window
     std::vector<EnvRandom> noise_rng_;          // environment b's exploration noise
@@ -404,6 +463,9 @@ private:
     std::vector<double> terminal_gradient_;
     std::size_t env_steps_ = 0;
     std::size_t iteration_ = 0;
+    std::size_t first_env_ = 0, last_env_ = 0;  // this rank's environments [first, last) (all in one process)
+    std::vector<double> sums_;                  // the actor's gradient and counts, summed over the ranks
+    std::vector<std::size_t> gather_bytes_;     // each rank's block of one gathered array
 };
 
 }  // namespace traad
