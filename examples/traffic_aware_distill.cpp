@@ -388,7 +388,8 @@ void print_and_write(const std::vector<Row>& rows, const Options& o) {
                     pm(v, "%.2f ± %.2f").c_str(), pm(mpg, "%.2f ± %.2f").c_str(), pm(gpk, "%.4f ± %.4f").c_str(),
                     pm(jerk, "%.4f ± %.4f").c_str(), collisions, r.runs.size(), pm(thw, "%.2f ± %.2f").c_str());
         char line[512];
-        std::snprintf(line, sizeof line, "%s,%s,%zu,%.6f,%.6f,%.6f,%.6f,%.8f,%.8f,%.6f,%.6f,%zu,%.6f,%.6f\n",
+        // The method is quoted: the ablation's tags hold a comma ("R_comb, seed 1").
+        std::snprintf(line, sizeof line, "%s,\"%s\",%zu,%.6f,%.6f,%.6f,%.6f,%.8f,%.8f,%.6f,%.6f,%zu,%.6f,%.6f\n",
                       r.env.c_str(), r.method.c_str(), r.runs.size(), v.mean, v.std, mpg.mean, mpg.std, gpk.mean,
                       gpk.std, jerk.mean, jerk.std, collisions, thw.mean, thw.std);
         csv << line;
