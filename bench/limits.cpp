@@ -10,7 +10,9 @@
 //   limit_forward / traad_forward        the step
 //   limit_jacobian / traad_jacobian      the step and its compact Jacobian: the four speed-row
 //                                        entries per vehicle (the position rows [1, dt | 0 0] are
-//                                        uniform), jacobian::Analytic for traad
+//                                        uniform), jacobian::Analytic for traad; the reference
+//                                        leaves out the speed clip's selects (no v' <= 0 here),
+//                                        which traad's step must keep
 //   limit_chain / traad_chain_*          ∂(Σ v_T)/∂s_0 through T = 100 steps: record the states
 //                                        (and the Jacobians), then the chain of VJPs backwards;
 //                                        traad's Rollout recomputes J_k in the backward pass
