@@ -370,6 +370,12 @@ public:
 
     /// The humans' (and the safety expert's) car-following model.
     const Human& human_model() const noexcept { return human_; }
+    /// The former name of `human_model()` for IDM humans, kept for one release.
+    [[deprecated("use human_model()")]] const Human& idm() const noexcept
+        requires std::is_same_v<Human, Idm<double>>
+    {
+        return human_;
+    }
 
     /// The environment's generator as it stands: `noise()` was drawn from it, the next step's
     /// noise will be (`draw_noise`). A copy replays the noise of the steps that follow.
