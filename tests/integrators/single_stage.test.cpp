@@ -21,6 +21,7 @@
 #include <traad/jacobian/check.hpp>
 #include <traad/jacobian/policies.hpp>
 #include <traad/models/idm.hpp>
+#include <traad/models/newell.hpp>
 #include <traad/road/ring_road.hpp>
 #include <traad/sim/rollout.hpp>
 #include <traad/sim/step.hpp>
@@ -42,6 +43,15 @@ public:
         return {S(x + 0.5 * (v + v_new) * dt), v_new};
     }
 };
+
+// Whether `g.vehicle_step(k, x, v, spacing, v_lead)` (no VehicleContext) compiles.
+template <class G, class K>
+constexpr bool steps_without_context = requires(const G& g, const K& k, double s) { g.vehicle_step(k, s, s, s, s); };
+
+// An ODE step may be asked without the context (it draws nothing); a map step may not, so a
+// stochastic map model's draws are never keyed by a made-up {t, i}.
+static_assert(steps_without_context<traad::ExplicitEuler, traad::detail::IdmKernel<double, 4, false>>);
+static_assert(!steps_without_context<traad::MapStep, traad::detail::NewellKernel<double>>);
 
 template <class Scheme>
 constexpr bool has_local_partials = requires { Scheme::local_partials(0.0, 0.0, 0.0, 0.0); };

@@ -460,21 +460,12 @@ private:
 
     StepStart<double> current() const { return {state_, leaders_, expert_, safe_speed_, noise_, total_steps_}; }
 
-    // The humans' acceleration (the expert's command) for any scalar: the model's own
-    // `acceleration` when it has one (the IDM: the same bits as its kernel's), else its kernel's.
-    template <class Sx>
-    Sx human_acceleration(const Sx& v, const Sx& v_lead, const Sx& gap) const {
-        if constexpr (requires { human_.acceleration(v, v_lead, gap); })
-            return human_.acceleration(v, v_lead, gap);
-        else
-            return human_.with_kernel([&](const auto& kernel) { return Sx(kernel.acceleration(v, v_lead, gap)); });
-    }
-
     // a_e and v_safe (+∞ without the safe-speed layer) of the controlled vehicle, any scalar.
     template <class Sx>
     std::pair<Sx, Sx> expert_and_safe_speed(const Sx& v, const Sx& spacing, const Sx& v_lead) const {
         const Sx gap = spacing - length();
-        const Sx expert = human_acceleration(v, v_lead, gap);
+        const Sx expert =
+            human_.with_kernel([&](const auto& kernel) { return Sx(kernel.acceleration(v, v_lead, gap)); });
         const Sx safe = settings_.safe_speed.enabled ? Sx(safe_model_.safe_speed(gap, v_lead, settings_.dt))
                                                      : Sx(std::numeric_limits<double>::infinity());
         return {expert, safe};

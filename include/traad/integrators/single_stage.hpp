@@ -140,7 +140,8 @@ void check_model_state(const Model& model, const TrafficState<S>& state, std::st
 
 }  // namespace detail
 
-/// The driver of a single-stage scheme (file comment): derive `Scheme` from `SingleStage<Scheme, Kind>`.
+/// The driver of a single-stage scheme (file comment): derive `Scheme` from
+/// `SingleStage<Scheme, Kind>`.
 template <class Scheme, ModelKind Kind>
 class SingleStage {
 public:
@@ -158,8 +159,15 @@ public:
     template <class Kernel, class S>
         requires(Kind == ModelKind::ode ? OdeKernel<Kernel> : MapKernel<Kernel>)
     VehicleUpdate<S> vehicle_step(const Kernel& kernel, const S& x, const S& v, const S& spacing, const S& v_lead,
-                                  const VehicleContext& context = {0.0, 0}) const {
+                                  const VehicleContext& context) const {
         return Scheme::update(x, v, model_output(kernel, v, v_lead, S(spacing - kernel.length), context), dt_);
+    }
+    /// The same for an ODE model, which draws nothing (a map model's draws need the context).
+    template <OdeKernel Kernel, class S>
+        requires(Kind == ModelKind::ode)
+    VehicleUpdate<S> vehicle_step(const Kernel& kernel, const S& x, const S& v, const S& spacing,
+                                  const S& v_lead) const {
+        return vehicle_step(kernel, x, v, spacing, v_lead, VehicleContext{0.0, 0});
     }
 
     /// One step from `in` at time t (s) into `out` (which may alias `in`), for any scalar S.
@@ -212,6 +220,15 @@ public:
         });
     }
 
+    /// One vehicle's update and blocks from the model's output and partials: the scheme's own
+    /// `blocks`, else the chain rule through its local partials (file comment).
+    static VehicleBlocks vehicle_blocks(double x, double v, const ModelPartials& p, double dt) {
+        if constexpr (has_blocks)
+            return Scheme::blocks(x, v, p, dt);
+        else
+            return detail::chain_rule_blocks(local(x, v, p.m, dt), p);
+    }
+
 private:
     // Whether the scheme declares x' = x + v dt (its `uniform_position_rows`).
     static constexpr bool position_rows_uniform() {
@@ -222,7 +239,8 @@ private:
     }
 
     template <class Kernel, class S>
-    S model_output(const Kernel& kernel, const S& v, const S& v_lead, const S& gap, const VehicleContext& context) const {
+    S model_output(const Kernel& kernel, const S& v, const S& v_lead, const S& gap,
+                   const VehicleContext& context) const {
         if constexpr (Kind == ModelKind::ode)
             return kernel.acceleration(v, v_lead, gap);
         else
@@ -328,26 +346,14 @@ private:
         });
     }
 
-public:
-    /// One vehicle's update and blocks: the scheme's own `blocks`, else the chain rule through
-    /// its local partials (file comment).
-    static VehicleBlocks vehicle_blocks(double x, double v, const ModelPartials& p, double dt) {
-        if constexpr (has_blocks) {
-            return Scheme::blocks(x, v, p, dt);
-        } else {
-            return detail::chain_rule_blocks(local(x, v, p.m, dt), p);
-        }
-    }
-
-private:
     // The step and its Jacobian entries (file comment). Every array is read or written at index i
     // only (x_out may be x, v_out may be v), so the loop has no loop-carried dependence. Flattened:
     // with the scheme's and the model's partials inlined the loop vectorises (Ballistic's did not
     // otherwise, at half the speed).
     template <class Kernel>
-    TRAAD_FLATTEN static void rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x, const double* v,
-                     const double* v_lead, const double* spacing, StepJacobian<double>& J, double* x_out,
-                     double* v_out) {
+    TRAAD_FLATTEN static void rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x,
+                                   const double* v, const double* v_lead, const double* spacing,
+                                   StepJacobian<double>& J, double* x_out, double* v_out) {
         const double len = kernel.length;
         double* jvx = J.vx.data();
         double* jvv = J.vv.data();
@@ -357,7 +363,8 @@ private:
         if constexpr (!position_rows_uniform()) pos = J.position_rows();
         TRAAD_NO_LOOP_CARRIED_DEPENDENCE
         for (std::size_t i = 0; i < n; ++i) {
-            const ModelPartials p = model_partials(kernel, v[i], v_lead[i], spacing[i] - len, dt, VehicleContext{t, i});
+            const ModelPartials p =
+                model_partials(kernel, v[i], v_lead[i], spacing[i] - len, dt, VehicleContext{t, i});
             const VehicleBlocks b = vehicle_blocks(x[i], v[i], p, dt);
             jvx[i] = b.vx;
             jvv[i] = b.vv;

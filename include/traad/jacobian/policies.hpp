@@ -17,10 +17,10 @@
 /// `Integrator::single_stage`); a multi-stage one such as `Rk4` is refused at compile time.
 ///
 /// `Dual` differentiates the integrator's per-vehicle update `vehicle_step(kernel, x, v,
-/// spacing, v_lead)` with the four directions (x_i, v_i, x_L, v_L), entering the spacing
+/// spacing, v_lead, ctx)` with the four directions (x_i, v_i, x_L, v_L), entering the spacing
 /// through the road contract ∂spacing/∂x_i = −1, ∂spacing/∂x_L = +1 (road/leaders.hpp), and
-/// passes the vehicle's `VehicleContext` {t, i} (the key of a stochastic model's draws); the loop runs over vehicles on plain arrays, so the compiler
-/// vectorises it across vehicles.
+/// passes the vehicle's `VehicleContext` {t, i} (the key of a stochastic model's draws); the
+/// loop runs over vehicles on plain arrays, so the compiler vectorises it across vehicles.
 /// `ColouredDual`, `DenseDual` and `FiniteDifference` treat the whole step — road included —
 /// as a black box of the state, which is what a generic AD tool does.
 
