@@ -215,17 +215,26 @@ void check_against_traad(std::size_t n) {
     }
 }
 
+// Times `work` (which returns a pointer to what it wrote, kept from the optimiser) per
+// iteration; `items` vehicle-steps per call.
+template <class Work>
+void timed(benchmark::State& state, std::size_t items, Work&& work) {
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(work());
+        benchmark::ClobberMemory();
+    }
+    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(items));
+}
+
 void limit_forward(benchmark::State& state) {
     const auto n = static_cast<std::size_t>(state.range(0));
     const Idm4 m;
     const auto s = lane_state(n);
     traad::TrafficState<double> out(n);
-    for (auto _ : state) {
+    timed(state, n, [&] {
         reference_step(m, n, s.x.data(), s.v.data(), out.x.data(), out.v.data());
-        benchmark::DoNotOptimize(out.v.data());
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
+        return out.v.data();
+    });
 }
 
 void traad_forward(benchmark::State& state) {
@@ -234,12 +243,10 @@ void traad_forward(benchmark::State& state) {
     const auto s = lane_state(n);
     traad::TrafficState<double> out;
     traad::Leaders<double> ws;
-    for (auto _ : state) {
+    timed(state, n, [&] {
         traad::step(t.idm, t.lane, t.euler, s, 0.0, out, ws);
-        benchmark::DoNotOptimize(out.v.data());
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
+        return out.v.data();
+    });
 }
 
 void limit_jacobian(benchmark::State& state) {
@@ -249,12 +256,10 @@ void limit_jacobian(benchmark::State& state) {
     traad::TrafficState<double> out(n);
     CompactJacobian J;
     J.resize(n);
-    for (auto _ : state) {
+    timed(state, n, [&] {
         reference_jacobian(m, n, s.x.data(), s.v.data(), out.x.data(), out.v.data(), J);
-        benchmark::DoNotOptimize(J.vv.data());
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
+        return J.vv.data();
+    });
 }
 
 void traad_jacobian(benchmark::State& state) {
@@ -264,12 +269,10 @@ void traad_jacobian(benchmark::State& state) {
     traad::TrafficState<double> out;
     traad::StepJacobian<double> J;
     traad::jacobian::Analytic policy;
-    for (auto _ : state) {
+    timed(state, n, [&] {
         traad::step(t.idm, t.lane, t.euler, s, 0.0, out, J, policy);
-        benchmark::DoNotOptimize(J.vv.data());
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
+        return J.vv.data();
+    });
 }
 
 // T plain traad steps: the forward rollout the chain's cost is compared with.
@@ -279,16 +282,14 @@ void traad_forward_rollout(benchmark::State& state) {
     const auto s = lane_state(n);
     traad::TrafficState<double> a, b;
     traad::Leaders<double> ws;
-    for (auto _ : state) {
+    timed(state, n * kChainSteps, [&] {
         a = s;
         for (std::size_t k = 0; k < kChainSteps; ++k) {
             traad::step(t.idm, t.lane, t.euler, a, 0.0, b, ws);
             std::swap(a, b);
         }
-        benchmark::DoNotOptimize(a.v.data());
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n * kChainSteps));
+        return a.v.data();
+    });
 }
 
 void limit_chain(benchmark::State& state) {
@@ -296,12 +297,10 @@ void limit_chain(benchmark::State& state) {
     const Idm4 m;
     const auto s = lane_state(n);
     Chain chain(n);
-    for (auto _ : state) {
+    timed(state, n * kChainSteps, [&] {
         chain.run(m, s);
-        benchmark::DoNotOptimize(chain.lv.data());
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n * kChainSteps));
+        return chain.lv.data();
+    });
 }
 
 template <bool Store>
@@ -312,13 +311,12 @@ void traad_chain(benchmark::State& state) {
     traad::Rollout rollout{t.idm, t.lane, t.euler, traad::RolloutOptions{false, false, Store}};
     const traad::TrafficState<double> g(std::vector<double>(n, 0.0), std::vector<double>(n, 1.0));
     rollout.run(s, kChainSteps);  // the buffers, once
-    for (auto _ : state) {
+    traad::RolloutGradient grad;
+    timed(state, n * kChainSteps, [&] {
         rollout.run(s, kChainSteps);
-        auto grad = rollout.gradient_of_final(g);
-        benchmark::DoNotOptimize(grad.initial_state.v.data());
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n * kChainSteps));
+        grad = rollout.gradient_of_final(g);
+        return grad.initial_state.v.data();
+    });
 }
 void traad_chain_recomputed(benchmark::State& s) { traad_chain<false>(s); }
 void traad_chain_stored(benchmark::State& s) { traad_chain<true>(s); }
