@@ -5,6 +5,8 @@
 #                                  TRAAD_TEST_DISCOVERY=ON). Folders are found by glob with
 #                                  CONFIGURE_DEPENDS: a new file or folder needs no CMake edit.
 #   tests/support/doctest_main.cpp  the one doctest main, compiled once (object library).
+#   tests/headers/              one translation unit per public umbrella header, the header first
+#                               (self-contained); not part of the unity build.
 #   tests/support/*.hpp         shared helpers: #include "support/x.hpp" or "x.hpp".
 #   TRAAD_TESTS_DIR             defined in every family: this folder, where committed golden files
 #                               are read (tests/sumo/golden/ by tests/sumo_golden/, tests/peers/golden/).
@@ -66,7 +68,9 @@ foreach(_family IN LISTS _traad_families)
   endif()
 
   add_executable(${_target} ${_traad_family_sources_${_family}})
-  if(TRAAD_TEST_UNITY_BATCH GREATER 0)
+  # tests/headers/: each public umbrella header first in a translation unit of its own, so never
+  # batched (a unity file would compile them after one another and hide a missing include).
+  if(TRAAD_TEST_UNITY_BATCH GREATER 0 AND NOT _family STREQUAL "headers")
     set_target_properties(${_target} PROPERTIES
       UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE ${TRAAD_TEST_UNITY_BATCH})
   endif()
