@@ -2,6 +2,8 @@
 // reward, flags, info and ∂r/∂a, ∂s'/∂a, ∂o'/∂a), single thread and through VectorEnv.
 //
 //   ring/1            RingEnv (FLOW's ring, 22 vehicles) on a 260 m ring, one thread
+//   ring/1_with_resets  the same with its resets (each a 750-step warm-up) timed, as a
+//                     learner's rollout pays them and as the VectorEnv rows below count them
 //   figure_eight/1    FigureEightEnv<FigureEight> (FLOW's figure-eight, 14 vehicles), one thread
 //   ring_vector_step/B/P     B RingEnv in a VectorEnv on P threads, `step` (one hand-off per step)
 //   ring_vector_segment/B/P  the same through `run_segment` of 256 steps (one hand-off per segment)
@@ -63,7 +65,7 @@ Eight make_eight() {
 }
 
 template <class Env>
-void bench_single(benchmark::State& state, Env env) {
+void bench_single(benchmark::State& state, Env env, bool time_resets = false) {
     std::uint64_t seed = 1;
     env.reset(seed);
     std::size_t k = 0, resets = 0;
@@ -72,10 +74,10 @@ void bench_single(benchmark::State& state, Env env) {
         benchmark::DoNotOptimize(r.d_reward_d_action);
         benchmark::DoNotOptimize(r.observation.data());
         if (!env.running()) {
-            state.PauseTiming();
+            if (!time_resets) state.PauseTiming();
             env.reset(++seed);
             ++resets;
-            state.ResumeTiming();
+            if (!time_resets) state.ResumeTiming();
         }
     }
     state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
@@ -115,6 +117,7 @@ void bench_vector_segment(benchmark::State& state, const Env& prototype) {
 }
 
 void BM_ring(benchmark::State& state) { bench_single(state, make_ring()); }
+void BM_ring_with_resets(benchmark::State& state) { bench_single(state, make_ring(), true); }
 void BM_figure_eight(benchmark::State& state) { bench_single(state, make_eight()); }
 void BM_ring_vector_step(benchmark::State& state) { bench_vector_step(state, make_ring()); }
 void BM_ring_vector_segment(benchmark::State& state) { bench_vector_segment(state, make_ring()); }
@@ -125,6 +128,7 @@ void BM_figure_eight_vector_segment(benchmark::State& state) { bench_vector_segm
 }  // namespace
 
 BENCHMARK(BM_ring)->Name("env_step/ring/1")->UseRealTime();
+BENCHMARK(BM_ring_with_resets)->Name("env_step/ring/1_with_resets")->UseRealTime();
 BENCHMARK(BM_figure_eight)->Name("env_step/figure_eight/1")->UseRealTime();
 BENCHMARK(BM_ring_vector_step)->Name("env_step/ring_vector_step")->Args({64, 1})->Args({64, 2})->UseRealTime();
 BENCHMARK(BM_ring_vector_segment)->Name("env_step/ring_vector_segment")->Args({64, 1})->Args({64, 2})->UseRealTime();

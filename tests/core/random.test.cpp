@@ -140,3 +140,17 @@ TEST_CASE("EnvRandom: the same seed gives the same draws, and a checkpoint resum
     std::stringstream garbage("not a state");
     CHECK_THROWS_AS(c.read(garbage), std::runtime_error);
 }
+
+TEST_CASE("EnvRandom::normals draws what as many calls of normal() draw, rejections included") {
+    // 10^5 draws in runs of 0 … 40: about 1.5 % of them leave the rectangle (the wedges and the
+    // tail draw further words), so every run length meets both paths many times.
+    traad::EnvRandom batched(3), single(3);
+    std::vector<double> out(41);
+    std::size_t drawn = 0;
+    for (std::size_t run = 0; drawn < 100000; run = (run + 7) % 41) {
+        batched.normals(out.data(), run, 0.25);
+        for (std::size_t k = 0; k < run; ++k) REQUIRE(out[k] == 0.25 * single.normal());
+        drawn += run;
+    }
+    CHECK(batched.normal() == single.normal());  // the engines stand at the same place
+}

@@ -57,6 +57,8 @@
 #include <utility>
 #include <vector>
 
+#include "traad/core/config.hpp"
+
 namespace traad {
 
 /// Which vehicle, at which time, a per-vehicle update is computed for: the key of its random
@@ -131,15 +133,13 @@ public:
 
     /// A standard normal draw Z ~ N(0, 1) (the ziggurat: file comment). The rectangle's case is
     /// inline; the others (1.5 % of draws) are a call.
-    double normal() {
+    double normal() { return normal(detail::ziggurat_table()); }
+
+    /// out[k] = scale · Z_k for k < n: n calls of `normal()`, draw for draw, as one call whose
+    /// engine and rectangle case are inlined and whose table is looked up once (a step's noise).
+    TRAAD_FLATTEN void normals(double* out, std::size_t n, double scale) {
         const detail::ZigguratTable& table = detail::ziggurat_table();
-        const std::uint64_t w = engine_();
-        const std::size_t i = w & 0xffU;
-        const std::uint64_t sign = (w & 0x100U) << 55;  // bit 8 to the sign bit: no branch to mispredict
-        const double x = static_cast<double>(w >> 11) * 0x1.0p-53 * table.x[i];
-        if (x < table.x[i + 1]) [[likely]]
-            return with_sign(x, sign);
-        return normal_outside_rectangle(i, x, sign);
+        for (std::size_t k = 0; k < n; ++k) out[k] = scale * normal(table);
     }
 
     /// The whole state (the engine) as text, for a checkpoint.
@@ -152,6 +152,16 @@ public:
     }
 
 private:
+    double normal(const detail::ZigguratTable& table) {
+        const std::uint64_t w = engine_();
+        const std::size_t i = w & 0xffU;
+        const std::uint64_t sign = (w & 0x100U) << 55;  // bit 8 to the sign bit: no branch to mispredict
+        const double x = static_cast<double>(w >> 11) * 0x1.0p-53 * table.x[i];
+        if (x < table.x[i + 1]) [[likely]]
+            return with_sign(x, sign);
+        return normal_outside_rectangle(i, x, sign);
+    }
+
     // x >= 0 with the sign bit `sign` (0 or 2^63).
     static double with_sign(double x, std::uint64_t sign) noexcept {
         return std::bit_cast<double>(std::bit_cast<std::uint64_t>(x) | sign);

@@ -154,9 +154,10 @@ private:
         for (std::size_t b = first; b < last; ++b) {
             double* noise = row(noise_, b);
             for (std::size_t i = 0; i < n_; ++i) noise[i] = 0.0;
-            if (noise_scale_ > 0.0)
-                for (std::size_t i = 0; i < n_; ++i)
-                    if (i != c) noise[i] = noise_scale_ * rngs_[b].normal();
+            if (noise_scale_ > 0.0) {
+                rngs_[b].normals(noise, c, noise_scale_);
+                rngs_[b].normals(noise + c + 1, n_ - c - 1, noise_scale_);
+            }
         }
     }
 
@@ -206,10 +207,12 @@ private:
         // One branch-free pass over the row (|x| <= max is false for ±∞ and NaN, and vectorises
         // where std::isfinite does not); the vehicle is looked for only when one fails.
         constexpr double largest = std::numeric_limits<double>::max();
-        bool fault = false;
-        for (std::size_t i = 0; i < n_; ++i)
-            fault |= !(spacing[i] - length > 0.0) | !(std::abs(x[i]) <= largest) | !(std::abs(v[i]) <= largest);
-        if (!fault) [[likely]]
+        std::uint64_t fault = 0;  // an integer flag (a bool's |= keeps GCC's loop scalar)
+        for (std::size_t i = 0; i < n_; ++i) {
+            const bool ok = (spacing[i] - length > 0.0) & (std::abs(x[i]) <= largest) & (std::abs(v[i]) <= largest);
+            fault |= ok ? 0U : 1U;
+        }
+        if (fault == 0) [[likely]]
             return n_;
         std::size_t collision = n_;
         for (std::size_t i = 0; i < n_; ++i) {

@@ -386,9 +386,10 @@ public:
         const std::size_t n = settings_.vehicles;
         const std::size_t c = settings_.controlled;
         out.assign(n, 0.0);
-        if (noise_scale_ > 0.0)
-            for (std::size_t i = 0; i < n; ++i)
-                if (i != c) out[i] = noise_scale_ * rng.normal();
+        if (noise_scale_ > 0.0) {  // c < n (validated settings)
+            rng.normals(out.data(), c, noise_scale_);
+            rng.normals(out.data() + c + 1, n - c - 1, noise_scale_);
+        }
     }
 
     /// The humans' noise of the coming step (N values, m/s²; 0 for the controlled vehicle).

@@ -14,6 +14,7 @@
 #include <string>
 #include <string_view>
 
+#include "traad/core/config.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/state.hpp"
 #include "traad/road/leaders.hpp"
@@ -51,6 +52,8 @@ public:
     void spacings(std::size_t n, const S* x, const S* v, S* spacing, S* v_lead) const {
         spacing[0] = x[n - 1] - x[0] + length_;
         v_lead[0] = v[n - 1];
+        // The four arrays are distinct (callers' contract): the loop vectorises.
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
         for (std::size_t i = 1; i < n; ++i) {
             spacing[i] = x[i - 1] - x[i];
             v_lead[i] = v[i - 1];
