@@ -142,6 +142,31 @@ def rollout_section(roll, torch) -> list[str]:
     return out
 
 
+def rollout_memory_section(path: pathlib.Path) -> list[str]:
+    """One long rollout and its gradient, every state stored or checkpointed (rollout_memory/N/T/mode)."""
+    if not path.exists():
+        return []
+    runs = [b for b in json.loads(path.read_text())["benchmarks"] if b["name"].startswith("rollout_memory/")]
+    if not runs:
+        return []
+    out = ["", "Memory of one long rollout and its gradient (`rollout_memory/N/T/mode`: `Rollout::run` of T",
+           "steps, then `gradient_of_final`; each run once in its own process, so max RSS is that run's",
+           "peak). The states stored need 16 N (T + 1) bytes; checkpoints every c = ⌈√T⌉ steps",
+           "(`RolloutOptions::checkpoint_interval`) 16 N (⌈T/c⌉ + c + 1), for one more forward pass, with",
+           "bit-identical gradients (tests/sim/rollout_checkpoints.test.cpp). Target: T = N = 10⁵ in <= 2 GiB.", "",
+           "| N | T | states | recording | max RSS | run + gradient | vehicle-steps/s |", "|---|---|---|---|---|---|---|"]
+    for b in runs:
+        _, n, t, mode = b["name"].split("/")[:4]
+        label = "all stored" if mode == "0" else "checkpoints (⌈√T⌉)"
+        seconds = b["real_time"] * {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
+        out.append(f"| {n} | {t} | {label} | {b['recording_MiB']:.1f} MiB | {b['max_rss_MiB']:.1f} MiB | "
+                   f"{seconds:.1f} s | {int(n) * int(t) / seconds:.3g} |")
+    stored = 16 * 1e5 * (1e5 + 1) / 2**30
+    out += ["", f"All states stored at T = N = 10⁵ would need {stored:.0f} GiB (16 N (T + 1) bytes), more than this "
+            "machine's 24 GiB, so that row is not run."]
+    return out
+
+
 # The pairs of docs/benchmarks.md's SUMO table: (label, SUMO's model, traad's JSON key prefix).
 SUMO_ROWS = [("IDM: traad Euler (Idm + ExplicitEuler)", "idm", "euler"),
              ("IDM: traad SUMO-compatible (SumoIdm + SumoEuler)", "idm", "sumo"),
@@ -568,6 +593,7 @@ def main() -> None:
     lines += ["## Reverse mode through a rollout (`bench/rollout_gradient.cpp`)", "",
               "Gradient of the sum of final speeds with respect to the initial state over T = 100 steps.", ""]
     lines += rollout_section(roll, torch)
+    lines += rollout_memory_section(results / "rollout_gradient.json")
 
     cvodes_doc = dst.parent / "cvodes.md"
     if cvodes_doc.exists() and "<!-- cvodes-bench:begin -->" in cvodes_doc.read_text():

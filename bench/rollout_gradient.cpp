@@ -8,12 +8,18 @@
 //   gradient_params    the same with the 7 IDM parameters' gradient as well
 //   *_stored           the same with RolloutOptions::store_jacobians (J_k kept, not recomputed)
 //   dual_gradient      forward mode: 2N/8 passes of the rollout with Dual<double, 8>
+//   rollout_memory/N/T/mode  one run of T steps and its gradient, once (mode 0: every state
+//                      stored, 1: checkpoints every ⌈√T⌉ steps, recomputed segment by segment);
+//                      bench/run.sh runs each in its own process, so max RSS is that run's peak
 //
 // A first run outside the timed loop touches every buffer, so page faults are not measured.
 
 #include <benchmark/benchmark.h>
 
+#include <sys/resource.h>
+
 #include <cstddef>
+#include <cstdint>
 
 #include <traad/traad.hpp>
 
@@ -152,6 +158,27 @@ void dual_gradient(benchmark::State& state) {
     items(state, n);
 }
 
+void memory(benchmark::State& state) {
+    const Setup s(static_cast<std::size_t>(state.range(0)));
+    const auto steps = static_cast<std::size_t>(state.range(1));
+    traad::RolloutOptions o = options(false);
+    if (state.range(2) == 1) o.checkpoint_interval = traad::RolloutOptions::square_root_interval(steps);
+    const auto g = s.final_speed_weights();
+    std::size_t bytes = 0;
+    for (auto _ : state) {
+        traad::Rollout rollout{s.idm, s.ring, s.euler, o};
+        rollout.run(s.initial, steps);
+        auto grad = rollout.gradient_of_final(g);
+        benchmark::DoNotOptimize(grad.initial_state.v.data());
+        bytes = rollout.state_bytes();
+    }
+    rusage usage{};
+    getrusage(RUSAGE_SELF, &usage);
+    state.counters["recording_MiB"] = static_cast<double>(bytes) / (1024.0 * 1024.0);
+    state.counters["max_rss_MiB"] = static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB
+    state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()) * state.range(0) * state.range(1));
+}
+
 void sizes(benchmark::internal::Benchmark* b) {
     b->Arg(512)->Arg(4096)->Unit(benchmark::kMicrosecond);
 }
@@ -168,5 +195,13 @@ BENCHMARK(gradient<true>)->Name("gradient_stored")->Apply(sizes);
 BENCHMARK(gradient_params)->Apply(sizes);
 BENCHMARK(dual_gradient)->Arg(512)->Unit(benchmark::kMillisecond);
 BENCHMARK(dual_gradient)->Arg(4096)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(memory)
+    ->Name("rollout_memory")
+    ->Args({10000, 10000, 0})
+    ->Args({10000, 10000, 1})
+    ->Args({100000, 100000, 1})
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 
 BENCHMARK_MAIN();

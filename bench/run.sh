@@ -25,20 +25,29 @@ for exe in "$build"/bench/*; do
   [ "$name" = forward_throughput ] && repetitions=3
   # limits: traad against its hand-written loops, the minimum of 5 (bench/report.py).
   [ "$name" = limits ] && repetitions=5
-  # closed_loop: the timed steps here, its memory runs below, each in its own process (max RSS
-  # is a process's peak), merged into one JSON.
+  # closed_loop and rollout_gradient: the timed benchmarks here, their memory runs below, each in
+  # its own process (max RSS is a process's peak), merged into one JSON.
   filter="."
-  [ "$name" = closed_loop ] && filter="^closed_loop_(forward|reverse)"
+  memory_prefix="" memory_runs=""
+  if [ "$name" = closed_loop ]; then
+    filter="^closed_loop_(forward|reverse)" memory_prefix=closed_loop_memory
+    memory_runs="10000/1000/0 10000/1000/1 10000/10000/1"
+  elif [ "$name" = rollout_gradient ]; then
+    # T = N = 10^5 with checkpoints takes about two minutes; BENCH_QUICK leaves it out.
+    filter="-^rollout_memory" memory_prefix=rollout_memory
+    memory_runs="10000/10000/0 10000/10000/1"
+    [ "${BENCH_QUICK:-0}" = 1 ] || memory_runs="$memory_runs 100000/100000/1"
+  fi
   echo "== $name (min time ${min_time} s, ${repetitions} repetition(s))"
   "$exe" --benchmark_min_time="$min_time" --benchmark_repetitions="$repetitions" \
     --benchmark_filter="$filter" --benchmark_context=commit="$commit" \
     --benchmark_context=loadavg="$(cut -d' ' -f1-3 /proc/loadavg)" \
     --benchmark_out="$results/$name.json" --benchmark_out_format=json
-  if [ "$name" = closed_loop ]; then
+  if [ -n "$memory_prefix" ]; then
     parts=()
-    for run in 10000/1000/0 10000/1000/1 10000/10000/1; do
-      part="$results/closed_loop_memory_${run//\//_}.json"
-      "$exe" --benchmark_filter="^closed_loop_memory/$run/" --benchmark_context=commit="$commit" \
+    for run in $memory_runs; do
+      part="$results/${memory_prefix}_${run//\//_}.json"
+      "$exe" --benchmark_filter="^$memory_prefix/$run/" --benchmark_context=commit="$commit" \
         --benchmark_out="$part" --benchmark_out_format=json
       parts+=("$part")
     done

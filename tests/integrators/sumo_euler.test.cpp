@@ -94,6 +94,7 @@ TEST_CASE("SumoEuler: speed from the map, then x' = x + v' dt with the new speed
     TrafficState<double> next;
     traad::Leaders<double> l;
     SumoEuler{0.1}.advance(m, ring, s, 0.0, next, l);
+    ring.leaders(s, 0.0, l);  // (the step's scratch: a chain road's step leaves it unfilled)
     for (std::size_t i = 0; i < s.size(); ++i) {
         CHECK(next.v[i] == m.next_speed(s.v[i], l.v_lead[i], l.spacing[i] - 5.0, 0.1));
         CHECK(next.x[i] == s.x[i] + next.v[i] * 0.1);
@@ -135,6 +136,7 @@ TEST_CASE("SumoEuler: the step's kernel (K fixed for 1..4, either power) gives t
             TrafficState<double> next, with_j;
             traad::Leaders<double> l;
             SumoEuler{0.1}.advance(m, ring, sc.state, 0.0, next, l);
+            ring.leaders(sc.state, 0.0, l);
             for (std::size_t i = 0; i < sc.state.size(); ++i) {
                 REQUIRE(next.v[i] == m.next_speed(sc.state.v[i], l.v_lead[i], l.spacing[i] - 5.0, 0.1));
                 REQUIRE(next.x[i] == sc.state.x[i] + next.v[i] * 0.1);

@@ -88,6 +88,7 @@ void check_rollout(const Road& road, const TrafficState<double>& s0, std::size_t
     D objective = mean_speed(s);
     for (std::size_t k = 0; k < steps; ++k) {
         SumoEuler{dt}.advance(model, road, s, rollout.time(k), next, ws);
+        road.leaders(s, rollout.time(k), ws);  // the step's scratch (a chain road leaves it unfilled)
         REQUIRE(ws.index == rollout.jacobians()[k].leader);
         std::swap(s, next);
         objective += mean_speed(s);

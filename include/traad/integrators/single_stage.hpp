@@ -171,6 +171,8 @@ public:
     }
 
     /// One step from `in` at time t (s) into `out` (which may alias `in`), for any scalar S.
+    /// `leaders` is scratch: on a `ChainRoad`, out of place, the leaders are taken inside the
+    /// vehicle loop and it is left as it was.
     template <class Model, class Road, class S>
         requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
     void advance(const Model& model, const Road& road, const TrafficState<S>& in, double t, TrafficState<S>& out,
@@ -179,20 +181,26 @@ public:
                       "the state scalar must carry the model's scalar (use a dual state with dual parameters)");
         require_consistent_sizes(in, "advance: in");  // before the road reads it (any road)
         detail::check_model_state(model, in, Scheme::name);
-        road.leaders(in, t, leaders);
         const std::size_t n = in.size();
-        out.resize(n);
-        const S* x = in.x.data();
-        const S* v = in.v.data();
-        const S* spacing = leaders.spacing.data();
-        const S* v_lead = leaders.v_lead.data();
-        S* x_out = out.x.data();
-        S* v_out = out.v.data();
         detail::with_step_kernel(model, dt_, [&](const auto kernel) TRAAD_FLATTEN {
-            if constexpr (std::is_same_v<S, double> && has_batched_speeds<std::remove_cvref_t<decltype(kernel)>>)
-                batched_speeds(kernel, n, t, x, v, spacing, v_lead, x_out, v_out);
+            using Kernel = std::remove_cvref_t<decltype(kernel)>;
+            constexpr bool batched = std::is_same_v<S, double> && has_batched_speeds<Kernel>;
+            if constexpr (ChainRoad<Road> && !batched) {
+                if (&in != &out && n > 0) {
+                    each_vehicle_of_chain(*this, kernel, road, in, t, out);
+                    return;
+                }
+            }
+            road.leaders(in, t, leaders);
+            out.resize(n);
+            const S* x = in.x.data();
+            const S* v = in.v.data();
+            const S* spacing = leaders.spacing.data();
+            const S* v_lead = leaders.v_lead.data();
+            if constexpr (batched)
+                batched_speeds(kernel, n, t, x, v, spacing, v_lead, out.x.data(), out.v.data());
             else
-                each_vehicle(*this, kernel, n, t, x, v, spacing, v_lead, x_out, v_out);
+                each_vehicle(*this, kernel, n, t, x, v, spacing, v_lead, out.x.data(), out.v.data());
         });
     }
 
@@ -203,16 +211,28 @@ public:
                                TrafficState<double>& out, Leaders<double>& leaders, StepJacobian<double>& J,
                                ParameterJacobian<double>* params = nullptr) const {
         static_assert(std::is_same_v<typename Model::Scalar, double>, "analytic Jacobians need double parameters");
+        require_consistent_sizes(in, "advance_with_jacobian: in");  // before anything reads it (any road)
         detail::check_model_state(model, in, Scheme::name);
-        road.leaders(in, t, leaders);
         const std::size_t n = in.size();
+        // On a chain road, out of place and without parameter rows (which read the leaders), the
+        // leaders come inside the vehicle loop.
+        const bool chain = ChainRoad<Road> && params == nullptr && n > 0 && &in != &out;
+        FrontLeader<double> front{Leaders<double>::no_leader, 0.0, 0.0};
+        if constexpr (ChainRoad<Road>) {
+            if (chain) front = road.front_leader(in, t);
+        }
+        if (!chain) road.leaders(in, t, leaders);
         out.resize(n);
         if constexpr (position_rows_uniform())
             J.resize_uniform_position_rows(n, 1.0, dt_);  // x' = x + v dt: [1 dt | 0 0] for everyone
         else
             J.resize(n);
-        std::copy(leaders.index.begin(), leaders.index.end(), J.leader.begin());
+        if (!chain) std::copy(leaders.index.begin(), leaders.index.end(), J.leader.begin());
         detail::with_step_kernel(model, dt_, [&](const auto kernel) {
+            if (chain) {
+                chain_rows(kernel, n, t, dt_, in.x.data(), in.v.data(), front, J, out.x.data(), out.v.data());
+                return;
+            }
             // Before `out` is written (in may alias out).
             if (params) parameter_rows(model, kernel, t, in, leaders, *params);
             rows(kernel, n, t, dt_, in.x.data(), in.v.data(), leaders.v_lead.data(), leaders.spacing.data(), J,
@@ -287,6 +307,30 @@ private:
         TRAAD_NO_LOOP_CARRIED_DEPENDENCE
         for (std::size_t i = 0; i < n; ++i) {
             const auto next = g.vehicle_step(kernel, x[i], v[i], spacing[i], v_lead[i], VehicleContext{t, i});
+            x_out[i] = next.x;
+            v_out[i] = next.v;
+        }
+    }
+
+    // The same on a chain road, out of place: vehicles 1 … N − 1 behind their predecessor, vehicle 0
+    // behind the road's `front_leader`; the spacing is formed as the road's `leaders` form it, so
+    // the bits are those of `each_vehicle`.
+    template <class Kernel, class Road, class S>
+    static void each_vehicle_of_chain(const SingleStage g, const Kernel kernel, const Road& road,
+                                      const TrafficState<S>& in, double t, TrafficState<S>& out) {
+        const std::size_t n = in.size();
+        out.resize(n);
+        const S* x = in.x.data();
+        const S* v = in.v.data();
+        S* x_out = out.x.data();
+        S* v_out = out.v.data();
+        const FrontLeader<S> front = road.front_leader(in, t);
+        const auto front_step = g.vehicle_step(kernel, x[0], v[0], front.spacing, front.v_lead, VehicleContext{t, 0});
+        x_out[0] = front_step.x;
+        v_out[0] = front_step.v;
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = 1; i < n; ++i) {
+            const auto next = g.vehicle_step(kernel, x[i], v[i], S(x[i - 1] - x[i]), v[i - 1], VehicleContext{t, i});
             x_out[i] = next.x;
             v_out[i] = next.v;
         }
@@ -379,6 +423,43 @@ private:
             x_out[i] = b.x;
             v_out[i] = b.v;
         }
+    }
+
+    // `rows` on a chain road, out of place (as `each_vehicle_of_chain`); J.leader is written here:
+    // i − 1, and the front's index for vehicle 0 (which `rows` does alone).
+    template <class Kernel>
+    TRAAD_FLATTEN static void chain_rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x,
+                                         const double* v, const FrontLeader<double>& front, StepJacobian<double>& J,
+                                         double* x_out, double* v_out) {
+        const double len = kernel.length;
+        double* jvx = J.vx.data();
+        double* jvv = J.vv.data();
+        double* jlvx = J.lvx.data();
+        double* jlvv = J.lvv.data();
+        int* leader = J.leader.data();
+        [[maybe_unused]] StepJacobian<double>::PositionRows pos{};
+        if constexpr (!position_rows_uniform()) pos = J.position_rows();
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = 1; i < n; ++i) {
+            const ModelPartials p =
+                model_partials(kernel, v[i], v[i - 1], (x[i - 1] - x[i]) - len, dt, VehicleContext{t, i});
+            const VehicleBlocks b = vehicle_blocks(x[i], v[i], p, dt);
+            leader[i] = static_cast<int>(i - 1);
+            jvx[i] = b.vx;
+            jvv[i] = b.vv;
+            jlvx[i] = b.lvx;
+            jlvv[i] = b.lvv;
+            if constexpr (!position_rows_uniform()) {
+                pos.xx[i] = b.xx;
+                pos.xv[i] = b.xv;
+                pos.lxx[i] = b.lxx;
+                pos.lxv[i] = b.lxv;
+            }
+            x_out[i] = b.x;
+            v_out[i] = b.v;
+        }
+        leader[0] = front.index;
+        rows(kernel, 1, t, dt, x, v, &front.v_lead, &front.spacing, J, x_out, v_out);
     }
 
     double dt_;

@@ -15,6 +15,7 @@
 /// (a constant) and `v_lead_i = v_i` (`OpenLane`; the interaction term vanishes).
 
 #include <cmath>
+#include <concepts>
 #include <cstddef>
 #include <vector>
 
@@ -70,6 +71,24 @@ inline void leaders_along(const Leaders<double>& l, const TrafficState<double>& 
         }
     }
 }
+
+/// What a road says of its front vehicle (vehicle 0): its leader's index (or
+/// `Leaders<S>::no_leader`), the spacing to it and its speed, as `leaders` gives them.
+template <class S>
+struct FrontLeader {
+    int index;
+    S spacing;
+    S v_lead;
+};
+
+/// A road whose leaders form a chain: for every vehicle i >= 1 its `leaders` are index i − 1,
+/// spacing x_{i−1} − x_i and v_lead v_{i−1}, and `front_leader(s, t)` gives vehicle 0's entry
+/// (an open lane, a ring). The single-stage integrators then take the leaders inside their
+/// vehicle loop instead of a pass of their own (integrators/single_stage.hpp).
+template <class R>
+concept ChainRoad = requires(const R& r, const TrafficState<double>& s, double t) {
+    { r.front_leader(s, t) } -> std::same_as<FrontLeader<double>>;
+};
 
 /// Adjoints of the spacings and leader speeds of a `Leaders<double>`: ∂J/∂spacing_i, ∂J/∂v_lead_i.
 struct LeadersAdjoint {

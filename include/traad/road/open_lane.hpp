@@ -9,7 +9,8 @@
 #include <cmath>
 #include <cstddef>
 #include <limits>
-#include <optional>
+#include <memory>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -83,12 +84,15 @@ public:
     /// The front vehicle drives on a free road.
     OpenLane() = default;
     /// The front vehicle follows a prescribed leader.
-    explicit OpenLane(LeaderProfile leader) : leader_(std::move(leader)) {}
+    explicit OpenLane(LeaderProfile leader) : leader_(std::make_shared<const LeaderProfile>(std::move(leader))) {}
 
     /// True when the front vehicle follows a prescribed leader.
-    bool has_leader() const noexcept { return leader_.has_value(); }
-    /// The prescribed leader; only valid when `has_leader()`.
-    const LeaderProfile& leader() const { return leader_.value(); }
+    bool has_leader() const noexcept { return leader_ != nullptr; }
+    /// The prescribed leader; throws std::logic_error unless `has_leader()`.
+    const LeaderProfile& leader() const {
+        if (!leader_) throw std::logic_error("traad: OpenLane::leader: the front vehicle drives on a free road");
+        return *leader_;
+    }
 
     /// Fills leader index, spacing and leader speed (see the file comment), at time t (s).
     /// Throws InvalidArgument, before `out` changes, if `s.v` and `s.x` differ in length.
@@ -113,6 +117,14 @@ public:
         }
     }
 
+    /// Vehicle 0's leader (`ChainRoad`), as `leaders` gives it: the prescribed leader at time t,
+    /// or a free road. The state must hold at least one vehicle.
+    template <class S>
+    FrontLeader<S> front_leader(const TrafficState<S>& s, double t) const {
+        if (leader_) return {Leaders<S>::no_leader, S(leader_->position(t)) - s.x[0], S(leader_->speed(t))};
+        return {Leaders<S>::no_leader, S(std::numeric_limits<double>::infinity()), s.v[0]};
+    }
+
     /// Throws InvalidArgument unless the state is finite with speeds >= 0, positions strictly
     /// decreasing from vehicle 0 with every gap (spacing − `vehicle_length`) > 0, and, with a
     /// prescribed leader, the front vehicle's gap to it at time t > 0.
@@ -135,7 +147,9 @@ public:
     }
 
 private:
-    std::optional<LeaderProfile> leader_;
+    // Shared, not copied: the profile is immutable, and copies of a lane are cheap (an optional
+    // of it made GCC 12 warn, wrongly, of an uninitialised copy at -O3).
+    std::shared_ptr<const LeaderProfile> leader_;
 };
 
 }  // namespace traad

@@ -45,6 +45,14 @@ public:
         spacings(n, s.x.data(), s.v.data(), out.spacing.data(), out.v_lead.data());
     }
 
+    /// Vehicle 0's leader (`ChainRoad`): vehicle N − 1 across the seam, as `leaders` gives it
+    /// (itself on a ring of one). The state must hold at least one vehicle.
+    template <class S>
+    FrontLeader<S> front_leader(const TrafficState<S>& s, double /*t*/) const {
+        const std::size_t n = s.size();
+        return {static_cast<int>(n - 1), s.x[n - 1] - s.x[0] + length_, s.v[n - 1]};
+    }
+
     /// The spacing and leader speed of each of n >= 1 vehicles at x[0 … n−1], v[0 … n−1] (file
     /// comment), into spacing[] and v_lead[]: `leaders` without the indices, on raw arrays (a
     /// batch of rings stored one after the other, env/ring_vector_env.hpp).

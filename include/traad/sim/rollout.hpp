@@ -12,6 +12,13 @@
 /// stored Jacobians would not fit in cache); `RolloutOptions::store_jacobians` keeps them
 /// instead. Both give bit-identical gradients. Cost O(N T); no 2N×2N matrix is formed.
 ///
+/// **Checkpoints** (`RolloutOptions::checkpoint_interval` = c > 0): the run keeps only
+/// s_0, s_c, s_2c, … and s_T; the backward pass recomputes each segment s_{jc} … s_{jc+c−1}
+/// from its checkpoint before it back-propagates through it (last segment first). Memory is
+/// 16 N (⌈T/c⌉ + c) bytes instead of 16 N T, least at c = ⌈√T⌉ (`square_root_interval`), for
+/// one more forward pass; the steps are deterministic (stochastic models key their draws on
+/// time and vehicle), so the gradients are bit-identical to the stored-states run's.
+///
 /// J_k is what the integrator produces: a `StepJacobian` from `advance_with_jacobian` for a
 /// single-stage integrator, or the integrator's own `StepLinearisation` (from
 /// `advance_with_linearisation`, e.g. Rk4's chain of stage Jacobians) when it has one; both
@@ -72,6 +79,16 @@ struct RolloutOptions {
     bool parameter_gradient = true;  ///< include ∂Φ/∂θ in gradients (else zeros, and cheaper)
     bool check_collisions = true;    ///< after each step: NumericalError for a non-finite state, CollisionError for a gap <= 0
     bool store_jacobians = false;    ///< keep every J_k (and P_k) instead of recomputing them
+    /// c > 0: keep every c-th state only and recompute the rest during the backward pass (file
+    /// comment); 0 keeps every state. Not with `store_jacobians`.
+    std::size_t checkpoint_interval = 0;
+
+    /// ⌈√T⌉, the interval that needs the least memory for T steps (at least 1).
+    static std::size_t square_root_interval(std::size_t steps) noexcept {
+        std::size_t c = 1;
+        while (c * c < steps) ++c;
+        return c;
+    }
 };
 
 /// Records a trajectory and back-propagates objectives through it. `Policy` computes each step's
@@ -87,7 +104,8 @@ public:
     /// The J_k of one step: `StepJacobian<double>`, or `Integrator::StepLinearisation`.
     using StepRecord = typename detail::step_record<Integrator>::type;
 
-    /// Throws InvalidArgument for `parameter_gradient` with a policy other than `Analytic`.
+    /// Throws InvalidArgument for `parameter_gradient` with a policy other than `Analytic`, and
+    /// for checkpoints together with `store_jacobians`.
     Rollout(Model model, Road road, Integrator integrator, RolloutOptions options = {}, Policy policy = {})
         : model_(std::move(model)),
           road_(std::move(road)),
@@ -98,6 +116,9 @@ public:
             detail::throw_invalid("Rollout", "options.parameter_gradient", 1.0,
                                   "false with a Jacobian policy other than Analytic (it gives J_k, not the "
                                   "parameter Jacobians)");
+        if (options_.checkpoint_interval > 0 && options_.store_jacobians)
+            detail::throw_invalid("Rollout", "options.checkpoint_interval", static_cast<double>(options_.checkpoint_interval),
+                                  "0 with store_jacobians (checkpoints recompute the states, stored Jacobians keep them all)");
     }
 
     /// Runs `steps` steps from `initial` at time t0 (s). Throws InvalidArgument for a bad
@@ -113,23 +134,28 @@ public:
         detail::require_finite("Rollout::run", "t0", t0);
         road_.validate(initial, value_of(model_.length()), t0, "Rollout::run: initial state");
         const bool store = options_.store_jacobians;
+        const std::size_t c = options_.checkpoint_interval;
         std::size_t k = 0;
         failure_ = "run() did not finish";  // until the loop completes
         try {
             t0_ = t0;
             steps_ = steps;
-            states_.resize(steps + 1);
+            states_.resize(c > 0 ? (steps + c - 1) / c + (steps == 0 ? 1 : 0) : steps + 1);
             jacobians_.resize(store ? steps : 0);
             parameter_jacobians_.resize(store && options_.parameter_gradient ? steps : 0);
             states_[0] = initial;
+            if (c > 0) {
+                segment_.resize(std::max<std::size_t>(2, std::min(c, steps)));
+                final_state_ = initial;
+            }
             for (; k < steps; ++k) {
+                const TrafficState<double>& from = c > 0 ? stored_or_segment(k) : states_[k];
+                TrafficState<double>& to = c > 0 ? (k + 1 == steps ? final_state_ : checkpoint_slot(k + 1)) : states_[k + 1];
                 if (store)
-                    linearise(states_[k], time(k), states_[k + 1], jacobians_[k],
-                              options_.parameter_gradient ? &parameter_jacobians_[k] : nullptr);
+                    linearise(from, time(k), to, jacobians_[k], options_.parameter_gradient ? &parameter_jacobians_[k] : nullptr);
                 else
-                    integrator_.advance(model_, road_, states_[k], time(k), states_[k + 1], leaders_);
-                if (options_.check_collisions)
-                    check_no_collision(road_, states_[k + 1], value_of(model_.length()), time(k + 1), leaders_);
+                    integrator_.advance(model_, road_, from, time(k), to, leaders_);
+                if (options_.check_collisions) check_no_collision(road_, to, value_of(model_.length()), time(k + 1), leaders_);
             }
         } catch (const std::exception& e) {
             mark_failed(k, e.what());
@@ -147,8 +173,38 @@ public:
 
     /// Number of recorded steps T (after a failed run: the steps taken, the failing one included).
     std::size_t steps() const noexcept { return steps_; }
-    /// s_0 … s_T.
+    /// s_0 … s_T; with checkpoints (interval c) the checkpoints s_0, s_c, s_2c, … below T only
+    /// (`final_state()` is s_T, `state(k)` any one).
     const std::vector<TrafficState<double>>& states() const noexcept { return states_; }
+    /// s_T (after a failed run: the state that failed).
+    const TrafficState<double>& final_state() const noexcept {
+        return options_.checkpoint_interval > 0 ? final_state_ : states_.back();
+    }
+    /// s_k for k <= steps(), recomputed from its checkpoint when there are checkpoints.
+    TrafficState<double> state(std::size_t k) const {
+        require_recording("Rollout::state");
+        if (k > steps())
+            detail::throw_invalid("Rollout::state", "k", static_cast<double>(k), "at most steps() = " + std::to_string(steps()));
+        const std::size_t c = options_.checkpoint_interval;
+        if (c == 0) return states_[k];
+        if (k == steps()) return final_state_;
+        TrafficState<double> s = states_[k / c];
+        for (std::size_t j = k / c * c; j < k; ++j) {
+            integrator_.advance(model_, road_, s, time(j), next_scratch_, leaders_);
+            std::swap(s, next_scratch_);
+        }
+        return s;
+    }
+    /// Bytes of the states the recording holds: every state, or the checkpoints with s_T and the
+    /// segment buffer (each vector's capacity; stored Jacobians not counted).
+    std::size_t state_bytes() const noexcept {
+        const auto of = [](const TrafficState<double>& s) { return (s.x.capacity() + s.v.capacity()) * sizeof(double); };
+        std::size_t b = of(final_state_);
+        for (const auto& s : states_) b += of(s);
+        for (const auto& s : segment_) b += of(s);
+        return b;
+    }
+
     /// J_0 … J_{T−1}: filled only with `RolloutOptions::store_jacobians` (empty otherwise).
     const std::vector<StepRecord>& jacobians() const noexcept { return jacobians_; }
     /// Time of state k, t0 + k·dt (s).
@@ -182,8 +238,15 @@ public:
         require_recording("Rollout::objective_value");
         const std::size_t T = steps();
         double sum = 0.0;
-        for (std::size_t k = 0; k < T; ++k) sum += objective.integrand(states_[k], time(k));
-        return objective.terminal(states_[T]) + sum * integrator_.dt();
+        if (options_.checkpoint_interval == 0) {
+            for (std::size_t k = 0; k < T; ++k) sum += objective.integrand(states_[k], time(k));
+        } else {  // the states again, segment by segment
+            for (std::size_t first = 0; first < T; first += options_.checkpoint_interval) {
+                const std::size_t last = recompute_segment(first);
+                for (std::size_t k = first; k < last; ++k) sum += objective.integrand(segment_[k - first], time(k));
+            }
+        }
+        return objective.terminal(final_state()) + sum * integrator_.dt();
     }
 
     /// The gradient of `objective_value(objective)`. Throws as `gradient_of_final`.
@@ -226,6 +289,14 @@ private:
         } catch (...) {
             failure_ = "out of memory";
         }
+        const std::size_t c = options_.checkpoint_interval;
+        if (c > 0) {
+            // The checkpoints of steps 0 … k, and the state that failed as the final one.
+            if (k + 1 < steps_) final_state_ = checkpoint_slot(k + 1);
+            states_.resize(std::min(states_.size(), k / c + 1));
+            steps_ = k + 1;
+            return;
+        }
         if (states_.size() > k + 2) states_.resize(k + 2);
         if (jacobians_.size() > k + 1) jacobians_.resize(k + 1);
         if (parameter_jacobians_.size() > k + 1) parameter_jacobians_.resize(k + 1);
@@ -236,32 +307,66 @@ private:
     RolloutGradient backward(Seed&& seed) const {
         const std::size_t n = states_.front().size();
         const std::size_t T = steps();
-        const bool with_parameters = options_.parameter_gradient;
+        const std::size_t c = options_.checkpoint_interval;
         lambda_ = TrafficState<double>(n);
-        seed(T, states_[T], lambda_);
+        seed(T, final_state(), lambda_);
         Eigen::VectorXd dtheta = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(Model::num_parameters));
-        for (std::size_t k = T; k-- > 0;) {
-            const StepRecord* J = nullptr;
-            const ParameterJacobian<double>* P = nullptr;
-            if (options_.store_jacobians) {
-                J = &jacobians_[k];
-                if (with_parameters) P = &parameter_jacobians_[k];
-            } else {  // recompute J_k (and P_k) from s_k: the same code as a storing run
-                linearise(states_[k], time(k), next_scratch_, jacobian_scratch_,
-                          with_parameters ? &parameter_scratch_ : nullptr);
-                J = &jacobian_scratch_;
-                if (with_parameters) P = &parameter_scratch_;
+        if (c == 0) {
+            for (std::size_t k = T; k-- > 0;) backward_step(k, states_[k], seed, dtheta);
+        } else {  // the segments last first, each recomputed from its checkpoint
+            for (std::size_t first = T == 0 ? 0 : (T - 1) / c * c;; first -= c) {
+                const std::size_t last = recompute_segment(first);
+                for (std::size_t k = last; k-- > first;) backward_step(k, segment_[k - first], seed, dtheta);
+                if (first == 0) break;
             }
-            if (P) {
-                const Eigen::Map<const Eigen::RowVectorXd> lx(lambda_.x.data(), static_cast<Eigen::Index>(n));
-                const Eigen::Map<const Eigen::RowVectorXd> lv(lambda_.v.data(), static_cast<Eigen::Index>(n));
-                dtheta += (lx * P->dx + lv * P->dv).transpose();
-            }
-            J->apply_transpose(lambda_, scratch_);
-            std::swap(lambda_, scratch_);
-            seed(k, states_[k], lambda_);
         }
         return RolloutGradient{lambda_, dtheta};
+    }
+
+    // λ ← J_kᵀ λ (and ∂Φ/∂θ += P_kᵀ λ), then the seed of s_k.
+    template <class Seed>
+    void backward_step(std::size_t k, const TrafficState<double>& s, Seed& seed, Eigen::VectorXd& dtheta) const {
+        const bool with_parameters = options_.parameter_gradient;
+        const StepRecord* J = nullptr;
+        const ParameterJacobian<double>* P = nullptr;
+        if (options_.store_jacobians) {
+            J = &jacobians_[k];
+            if (with_parameters) P = &parameter_jacobians_[k];
+        } else {  // recompute J_k (and P_k) from s_k: the same code as a storing run
+            linearise(s, time(k), next_scratch_, jacobian_scratch_, with_parameters ? &parameter_scratch_ : nullptr);
+            J = &jacobian_scratch_;
+            if (with_parameters) P = &parameter_scratch_;
+        }
+        if (P) {
+            const auto n = static_cast<Eigen::Index>(s.size());
+            const Eigen::Map<const Eigen::RowVectorXd> lx(lambda_.x.data(), n);
+            const Eigen::Map<const Eigen::RowVectorXd> lv(lambda_.v.data(), n);
+            dtheta += (lx * P->dx + lv * P->dv).transpose();
+        }
+        J->apply_transpose(lambda_, scratch_);
+        std::swap(lambda_, scratch_);
+        seed(k, s, lambda_);
+    }
+
+    // With checkpoints: s_first … s_{last−1} of the segment starting at checkpoint `first` into
+    // segment_[0 …), recomputed; returns last = min(first + c, T).
+    std::size_t recompute_segment(std::size_t first) const {
+        const std::size_t last = std::min(first + options_.checkpoint_interval, steps());
+        segment_[0] = states_[first / options_.checkpoint_interval];
+        for (std::size_t k = first; k + 1 < last; ++k)
+            integrator_.advance(model_, road_, segment_[k - first], time(k), segment_[k + 1 - first], leaders_);
+        return last;
+    }
+
+    // During a checkpointed run: where s_k is (k < T), and where s_k goes (0 < k < T): its
+    // checkpoint if k is a multiple of c, else one of two alternating work states.
+    const TrafficState<double>& stored_or_segment(std::size_t k) const {
+        const std::size_t c = options_.checkpoint_interval;
+        return k % c == 0 ? states_[k / c] : segment_[k % 2];
+    }
+    TrafficState<double>& checkpoint_slot(std::size_t k) {
+        const std::size_t c = options_.checkpoint_interval;
+        return k % c == 0 ? states_[k / c] : segment_[k % 2];
     }
 
     // One step from s at time t into `next`, with its J (and P when asked for).
@@ -292,7 +397,9 @@ private:
     double t0_ = 0.0;
     std::size_t steps_ = 0;
     std::string failure_;  // empty unless the last run failed (what, where)
-    std::vector<TrafficState<double>> states_;
+    std::vector<TrafficState<double>> states_;  // every state, or the checkpoints
+    TrafficState<double> final_state_;          // s_T with checkpoints
+    mutable std::vector<TrafficState<double>> segment_;  // with checkpoints: a segment's states
     std::vector<StepRecord> jacobians_;
     std::vector<ParameterJacobian<double>> parameter_jacobians_;
     // Scratch of the backward pass (mutable: gradients are const queries of the recording).

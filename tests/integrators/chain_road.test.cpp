@@ -1,0 +1,130 @@
+// The single-stage driver on a chain road (road/leaders.hpp, `ChainRoad`: rings and open lanes),
+// which takes the leaders inside its vehicle loop, against the same road without `front_leader`
+// (the road's `leaders` pass first): the same states, Jacobians and leader indices bit for bit,
+// out of place and in place, for doubles and duals, every scheme, clipped vehicles included.
+
+#include <doctest/doctest.h>
+
+#include <cstddef>
+#include <vector>
+
+#include <traad/autodiff/dual.hpp>
+#include <traad/integrators/ballistic.hpp>
+#include <traad/integrators/explicit_euler.hpp>
+#include <traad/integrators/map_step.hpp>
+#include <traad/integrators/semi_implicit_euler.hpp>
+#include <traad/jacobian/step_jacobian.hpp>
+#include <traad/models/gipps.hpp>
+#include <traad/models/idm.hpp>
+#include <traad/models/krauss.hpp>
+#include <traad/road/open_lane.hpp>
+#include <traad/road/ring_road.hpp>
+
+#include "support/scenarios.hpp"
+
+namespace {
+
+// A road with the leaders of `Road` but not its `front_leader`: not a ChainRoad, so the driver
+// takes the road's leaders pass, as for any other road.
+template <class Road>
+struct LeadersOnly {
+    Road road;
+    template <class S>
+    void leaders(const traad::TrafficState<S>& s, double t, traad::Leaders<S>& out) const {
+        road.leaders(s, t, out);
+    }
+};
+
+static_assert(traad::ChainRoad<traad::RingRoad> && traad::ChainRoad<traad::OpenLane>);
+static_assert(!traad::ChainRoad<LeadersOnly<traad::RingRoad>>);
+
+void check_same_jacobian(const traad::StepJacobian<double>& a, const traad::StepJacobian<double>& b) {
+    CHECK(a.leader == b.leader);
+    CHECK(a.vx == b.vx);
+    CHECK(a.vv == b.vv);
+    CHECK(a.lvx == b.lvx);
+    CHECK(a.lvv == b.lvv);
+    for (std::size_t i = 0; i < a.size(); ++i) {
+        CHECK(a.self_xx(i) == b.self_xx(i));
+        CHECK(a.self_xv(i) == b.self_xv(i));
+        CHECK(a.leader_xx(i) == b.leader_xx(i));
+        CHECK(a.leader_xv(i) == b.leader_xv(i));
+    }
+}
+
+// One step of `integrator` on `road` against the same step on LeadersOnly<Road> (in place, both
+// take the leaders pass: the check is that nothing else changes).
+template <class Model, class Road, class Integrator>
+void check_step(const Model& model, const Road& road, const Integrator& integrator, const traad::TrafficState<double>& s) {
+    const LeadersOnly<Road> plain{road};
+    const double t = 2.5;
+    traad::Leaders<double> la, lb;
+    traad::TrafficState<double> a, b;
+    integrator.advance(model, road, s, t, a, la);
+    integrator.advance(model, plain, s, t, b, lb);
+    CHECK(a.x == b.x);
+    CHECK(a.v == b.v);
+    // In place (Simulation steps its state in place): every vehicle reads its leader's start state.
+    traad::TrafficState<double> in_place = s;
+    integrator.advance(model, road, in_place, t, in_place, la);
+    CHECK(in_place.x == b.x);
+    CHECK(in_place.v == b.v);
+
+    traad::StepJacobian<double> Ja, Jb;
+    integrator.advance_with_jacobian(model, road, s, t, a, la, Ja);
+    integrator.advance_with_jacobian(model, plain, s, t, b, lb, Jb);
+    CHECK(a.x == b.x);
+    CHECK(a.v == b.v);
+    check_same_jacobian(Ja, Jb);
+    in_place = s;
+    integrator.advance_with_jacobian(model, road, in_place, t, in_place, la, Ja);
+    CHECK(in_place.v == b.v);
+    check_same_jacobian(Ja, Jb);
+
+    // Duals: a tangent through the chain path equals the one through the leaders pass.
+    using D = traad::Dual<double, 2>;
+    traad::TrafficState<D> da(s.size()), db;
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        da.x[i] = D(s.x[i], {1.0 + 0.1 * static_cast<double>(i), 0.0});
+        da.v[i] = D(s.v[i], {0.0, 1.0 - 0.05 * static_cast<double>(i)});
+    }
+    traad::Leaders<D> dla, dlb;
+    traad::TrafficState<D> out_a, out_b;
+    integrator.advance(model, road, da, t, out_a, dla);
+    integrator.advance(model, plain, da, t, out_b, dlb);
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        CHECK(out_a.v[i].v == out_b.v[i].v);
+        CHECK(out_a.v[i].d[0] == out_b.v[i].d[0]);
+        CHECK(out_a.v[i].d[1] == out_b.v[i].d[1]);
+        CHECK(out_a.x[i].d[1] == out_b.x[i].d[1]);
+    }
+}
+
+template <class Model, class Integrator>
+void check_roads(const Model& model, const Integrator& integrator) {
+    for (const std::size_t n : {std::size_t{1}, std::size_t{2}, std::size_t{9}, std::size_t{40}}) {
+        CAPTURE(n);
+        auto sc = traad::test::random_scenario(n, 17 + static_cast<unsigned>(n), 5.0, 0.5, 30.0);
+        check_step(model, traad::RingRoad{sc.ring_length}, integrator, sc.state);
+        check_step(model, traad::OpenLane{}, integrator, sc.state);
+        const traad::OpenLane led{traad::LeaderProfile{sc.state.x[0] + 25.0, 1.0, {12.0, 10.0, 14.0, 9.0}}};
+        check_step(model, led, integrator, sc.state);
+    }
+}
+
+}  // namespace
+
+TEST_CASE("On rings and open lanes the driver's in-loop leaders give the leaders pass's bits") {
+    const traad::Idm<> idm{traad::IdmParameters<>::flow_highway()};
+    SUBCASE("explicit Euler") { check_roads(idm, traad::ExplicitEuler{0.5}); }
+    SUBCASE("semi-implicit Euler") { check_roads(idm, traad::SemiImplicitEuler{0.5}); }
+    SUBCASE("ballistic") { check_roads(idm, traad::Ballistic{0.5}); }
+    SUBCASE("map step: Krauss with and without dawdling (its batched speeds), Gipps") {
+        auto p = traad::KraussParameters<>{};
+        check_roads(traad::Krauss<>{p}, traad::MapStep{0.5});
+        p.sigma = 0.5;
+        p.seed = 3;
+        check_roads(traad::Krauss<>{p}, traad::MapStep{0.5});
+        check_roads(traad::Gipps<>{}, traad::MapStep{0.5});
+    }
+}
