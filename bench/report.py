@@ -402,14 +402,20 @@ def env_section(env_path: pathlib.Path, traci_path: pathlib.Path) -> list[str]:
         out.append("| RingEnv through the generic `VectorEnv` (B `RingEnv` objects; A/B) | — | — | — | — | "
                    + " | ".join(f"{rate[g]:.3g}" for g in generic) + " |")
     soa = {p: f"env_step/ring_vector_segment/64/{p}" for p in (1, 2)}
-    single = "env_step/ring/1"
+    single, with_resets = "env_step/ring/1", "env_step/ring/1_with_resets"
     if all(v in rate for v in soa.values()) and single in cpu and all(g in rate for g in generic):
+        like_for_like = ""
+        if with_resets in cpu:
+            like_for_like = (f"; against the same `RingEnv` with its resets timed too (`ring/1_with_resets`, "
+                             f"{1e9 / cpu[with_resets]:.3g} steps per CPU second: each reset runs the 750-step "
+                             f"warm-up, as the vector's do inside its timed steps) "
+                             f"{rate[soa[1]] * cpu[with_resets] / 1e9:.2f}x")
         out += ["", f"The ring's `VectorEnv` (structure of arrays across the rings, `env/ring_vector_env.hpp`) "
                 f"against the generic one on the same rings: {rate[soa[1]] / rate[generic[0]]:.2f}x on one thread, "
                 f"{rate[soa[2]] / rate[generic[1]]:.2f}x on two. Against one `RingEnv` stepped alone "
                 f"({1e9 / cpu[single]:.3g} steps per CPU second, resets outside the timer): "
-                f"{rate[soa[1]] * cpu[single] / 1e9:.2f}x on one thread (target 1.5x per core, with the warm-ups "
-                f"of ended episodes inside the timed steps); on two threads {rate[soa[2]]:.3g} ring steps/s of wall "
+                f"{rate[soa[1]] * cpu[single] / 1e9:.2f}x on one thread{like_for_like} (target 1.5x per core); "
+                f"on two threads {rate[soa[2]]:.3g} ring steps/s of wall "
                 f"time (target 5e6), {rate[soa[2]] / rate[soa[1]]:.2f}x one thread's."]
     if traci_path.exists():
         traci = json.loads(traci_path.read_text())
@@ -594,6 +600,10 @@ def main() -> None:
               "Gradient of the sum of final speeds with respect to the initial state over T = 100 steps.", ""]
     lines += rollout_section(roll, torch)
     lines += rollout_memory_section(results / "rollout_gradient.json")
+    if (results / "rollout_gradient.json").exists():
+        rctx = json.loads((results / "rollout_gradient.json").read_text())["context"]
+        lines += ["", f"Run at {rctx.get('date', '?')}, commit {rctx.get('commit', '?')}, load average "
+                  f"{rctx.get('loadavg', '?')} (1, 5, 15 min)."]
 
     cvodes_doc = dst.parent / "cvodes.md"
     if cvodes_doc.exists() and "<!-- cvodes-bench:begin -->" in cvodes_doc.read_text():
