@@ -52,8 +52,8 @@ void check_same_jacobian(const traad::StepJacobian<double>& a, const traad::Step
     }
 }
 
-// One step of `integrator` on `road` against the same step on LeadersOnly<Road> (in place, both
-// take the leaders pass: the check is that nothing else changes).
+// One step of `integrator` on `road` against the same step on LeadersOnly<Road>, out of place
+// and in place (where the forward step runs backwards and the Jacobian step takes the leaders pass).
 template <class Model, class Road, class Integrator>
 void check_step(const Model& model, const Road& road, const Integrator& integrator, const traad::TrafficState<double>& s) {
     const LeadersOnly<Road> plain{road};

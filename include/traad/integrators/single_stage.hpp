@@ -171,8 +171,8 @@ public:
     }
 
     /// One step from `in` at time t (s) into `out` (which may alias `in`), for any scalar S.
-    /// `leaders` is scratch: on a `ChainRoad`, out of place, the leaders are taken inside the
-    /// vehicle loop and it is left as it was.
+    /// `leaders` is scratch: on a `ChainRoad` the leaders are taken inside the vehicle loop and
+    /// it is left as it was.
     template <class Model, class Road, class S>
         requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
     void advance(const Model& model, const Road& road, const TrafficState<S>& in, double t, TrafficState<S>& out,
@@ -186,10 +186,8 @@ public:
             using Kernel = std::remove_cvref_t<decltype(kernel)>;
             constexpr bool batched = std::is_same_v<S, double> && has_batched_speeds<Kernel>;
             if constexpr (ChainRoad<Road> && !batched) {
-                if (&in != &out && n > 0) {
-                    each_vehicle_of_chain(*this, kernel, road, in, t, out);
-                    return;
-                }
+                each_vehicle_of_chain(*this, kernel, road, in, t, out);
+                return;
             }
             road.leaders(in, t, leaders);
             out.resize(n);
@@ -312,28 +310,34 @@ private:
         }
     }
 
-    // The same on a chain road, out of place: vehicles 1 … N − 1 behind their predecessor, vehicle 0
-    // behind the road's `front_leader`; the spacing is formed as the road's `leaders` form it, so
-    // the bits are those of `each_vehicle`.
+    // The same on a chain road: vehicles N − 1 … 1 behind their predecessor, then vehicle 0 behind
+    // the road's `front_leader` (read first). Backwards, so that in place every vehicle reads its
+    // leader's start state before the leader's own update overwrites it; the spacing is formed
+    // as the road's `leaders` form it, so the bits are those of `each_vehicle`.
     template <class Kernel, class Road, class S>
     static void each_vehicle_of_chain(const SingleStage g, const Kernel kernel, const Road& road,
                                       const TrafficState<S>& in, double t, TrafficState<S>& out) {
         const std::size_t n = in.size();
+        if (n == 0) {
+            out.resize(0);
+            return;
+        }
+        const FrontLeader<S> front = road.front_leader(in, t);  // before `out` is written
         out.resize(n);
         const S* x = in.x.data();
         const S* v = in.v.data();
         S* x_out = out.x.data();
         S* v_out = out.v.data();
-        const FrontLeader<S> front = road.front_leader(in, t);
-        const auto front_step = g.vehicle_step(kernel, x[0], v[0], front.spacing, front.v_lead, VehicleContext{t, 0});
-        x_out[0] = front_step.x;
-        v_out[0] = front_step.v;
         TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-        for (std::size_t i = 1; i < n; ++i) {
+        for (std::size_t j = 1; j < n; ++j) {
+            const std::size_t i = n - j;
             const auto next = g.vehicle_step(kernel, x[i], v[i], S(x[i - 1] - x[i]), v[i - 1], VehicleContext{t, i});
             x_out[i] = next.x;
             v_out[i] = next.v;
         }
+        const auto first = g.vehicle_step(kernel, x[0], v[0], front.spacing, front.v_lead, VehicleContext{t, 0});
+        x_out[0] = first.x;
+        v_out[0] = first.v;
     }
 
     // The map kernel's batched speeds, a block at a time, then the scheme's update: a block's
