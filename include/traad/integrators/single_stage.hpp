@@ -48,6 +48,7 @@
 #include <cstddef>
 #include <string_view>
 #include <type_traits>
+#include <utility>
 
 #include "traad/autodiff/dual.hpp"
 #include "traad/core/config.hpp"
@@ -233,8 +234,8 @@ public:
             }
             // Before `out` is written (in may alias out).
             if (params) parameter_rows(model, kernel, t, in, leaders, *params);
-            rows(kernel, n, t, dt_, in.x.data(), in.v.data(), leaders.v_lead.data(), leaders.spacing.data(), J,
-                 out.x.data(), out.v.data());
+            rows(kernel, 0, n, t, dt_, in.x.data(), in.v.data(),
+                 LeaderArrays{leaders.spacing.data(), leaders.v_lead.data()}, J, out.x.data(), out.v.data());
         });
     }
 
@@ -394,13 +395,26 @@ private:
         });
     }
 
-    // The step and its Jacobian entries (file comment). Every array is read or written at index i
-    // only (x_out may be x, v_out may be v), so the loop has no loop-carried dependence. Flattened:
-    // with the scheme's and the model's partials inlined the loop vectorises (Ballistic's did not
-    // otherwise, at half the speed).
-    template <class Kernel>
-    TRAAD_FLATTEN static void rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x,
-                                   const double* v, const double* v_lead, const double* spacing,
+    // Where `rows` reads vehicle i's spacing and leader speed: arrays (the road's leaders pass), or
+    // the predecessor's state on a chain road (i >= 1), formed as the road's `leaders` form it.
+    struct LeaderArrays {
+        const double* spacing;
+        const double* v_lead;
+        std::pair<double, double> operator()(std::size_t i) const { return {spacing[i], v_lead[i]}; }
+    };
+    struct Predecessors {
+        const double* x;
+        const double* v;
+        std::pair<double, double> operator()(std::size_t i) const { return {x[i - 1] - x[i], v[i - 1]}; }
+    };
+
+    // The step and its Jacobian entries of vehicles [first, last) (file comment). Every array is
+    // written at index i only (x_out may be x, v_out may be v, with `LeaderArrays`), so the loop
+    // has no loop-carried dependence. Flattened: with the scheme's and the model's partials inlined
+    // the loop vectorises (Ballistic's did not otherwise, at half the speed).
+    template <class Kernel, class LeaderOf>
+    TRAAD_FLATTEN static void rows(const Kernel kernel, std::size_t first, std::size_t last, double t, double dt,
+                                   const double* x, const double* v, const LeaderOf leader_of,
                                    StepJacobian<double>& J, double* x_out, double* v_out) {
         const double len = kernel.length;
         double* jvx = J.vx.data();
@@ -410,9 +424,9 @@ private:
         [[maybe_unused]] StepJacobian<double>::PositionRows pos{};
         if constexpr (!position_rows_uniform()) pos = J.position_rows();
         TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-        for (std::size_t i = 0; i < n; ++i) {
-            const ModelPartials p =
-                model_partials(kernel, v[i], v_lead[i], spacing[i] - len, dt, VehicleContext{t, i});
+        for (std::size_t i = first; i < last; ++i) {
+            const auto [spacing, v_lead] = leader_of(i);
+            const ModelPartials p = model_partials(kernel, v[i], v_lead, spacing - len, dt, VehicleContext{t, i});
             const VehicleBlocks b = vehicle_blocks(x[i], v[i], p, dt);
             jvx[i] = b.vx;
             jvv[i] = b.vv;
@@ -429,41 +443,17 @@ private:
         }
     }
 
-    // `rows` on a chain road, out of place (as `each_vehicle_of_chain`); J.leader is written here:
-    // i − 1, and the front's index for vehicle 0 (which `rows` does alone).
+    // `rows` on a chain road, out of place (the loop vectorises only forwards, which in place
+    // would read updated leaders): vehicles 1 … N − 1 behind their predecessors, vehicle 0 behind
+    // `front`, and J.leader (i − 1, the front's index for vehicle 0).
     template <class Kernel>
-    TRAAD_FLATTEN static void chain_rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x,
-                                         const double* v, const FrontLeader<double>& front, StepJacobian<double>& J,
-                                         double* x_out, double* v_out) {
-        const double len = kernel.length;
-        double* jvx = J.vx.data();
-        double* jvv = J.vv.data();
-        double* jlvx = J.lvx.data();
-        double* jlvv = J.lvv.data();
+    static void chain_rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x, const double* v,
+                           const FrontLeader<double>& front, StepJacobian<double>& J, double* x_out, double* v_out) {
+        rows(kernel, 1, n, t, dt, x, v, Predecessors{x, v}, J, x_out, v_out);
+        rows(kernel, 0, 1, t, dt, x, v, LeaderArrays{&front.spacing, &front.v_lead}, J, x_out, v_out);
         int* leader = J.leader.data();
-        [[maybe_unused]] StepJacobian<double>::PositionRows pos{};
-        if constexpr (!position_rows_uniform()) pos = J.position_rows();
-        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-        for (std::size_t i = 1; i < n; ++i) {
-            const ModelPartials p =
-                model_partials(kernel, v[i], v[i - 1], (x[i - 1] - x[i]) - len, dt, VehicleContext{t, i});
-            const VehicleBlocks b = vehicle_blocks(x[i], v[i], p, dt);
-            leader[i] = static_cast<int>(i - 1);
-            jvx[i] = b.vx;
-            jvv[i] = b.vv;
-            jlvx[i] = b.lvx;
-            jlvv[i] = b.lvv;
-            if constexpr (!position_rows_uniform()) {
-                pos.xx[i] = b.xx;
-                pos.xv[i] = b.xv;
-                pos.lxx[i] = b.lxx;
-                pos.lxv[i] = b.lxv;
-            }
-            x_out[i] = b.x;
-            v_out[i] = b.v;
-        }
         leader[0] = front.index;
-        rows(kernel, 1, t, dt, x, v, &front.v_lead, &front.spacing, J, x_out, v_out);
+        for (std::size_t i = 1; i < n; ++i) leader[i] = static_cast<int>(i - 1);
     }
 
     double dt_;
