@@ -188,12 +188,9 @@ public:
         const std::size_t c = options_.checkpoint_interval;
         if (c == 0) return states_[k];
         if (k == steps()) return final_state_;
-        TrafficState<double> s = states_[k / c];
-        for (std::size_t j = k / c * c; j < k; ++j) {
-            integrator_.advance(model_, road_, s, time(j), next_scratch_, leaders_);
-            std::swap(s, next_scratch_);
-        }
-        return s;
+        const std::size_t first = k / c * c;
+        recompute_segment(first);
+        return segment_[k - first];
     }
     /// Bytes of the states the recording holds: every state, or the checkpoints with s_T and the
     /// segment buffer (each vector's capacity; stored Jacobians not counted).
