@@ -6,7 +6,8 @@
 //                    (the same 4 directions as jacobian::ColouredDual on an even ring)
 //   eigen_dense      AutoDiffScalar<VectorXd> with all 2N directions at once (heap-sized
 //                    derivative vectors, what one gets without a colouring); N <= 512
-//   traad_coloured   jacobian::ColouredDual, for the ratio in the same run
+//   traad_coloured   jacobian::ColouredDual, for the ratio in the same run (called directly, as
+//                    the adapter is: no traad::step and its collision check around it)
 //
 // N is even here, so the ring needs 2 colours.
 
@@ -96,7 +97,7 @@ void traad_coloured(benchmark::State& state) {
     traad::TrafficState<double> out;
     std::size_t k = 0;
     for (auto _ : state) {
-        traad::step(in.idm, in.ring, in.euler, in.state(k++), 0.0, out, J, policy);
+        policy(in.idm, in.ring, in.euler, in.state(k++), 0.0, out, J);  // as the Eigen adapter: no collision check
         benchmark::DoNotOptimize(J.vv.data());
         benchmark::ClobberMemory();
     }

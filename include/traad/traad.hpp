@@ -8,6 +8,7 @@
 /// the `traad::cvodes` CMake target; MPI with `traad/mpi/data_parallel.hpp` and `traad::mpi`.
 
 #include "traad/autodiff/dual.hpp"
+#include "traad/autodiff/dual_arrays.hpp"
 #include "traad/autodiff/eigen.hpp"
 #include "traad/core/config.hpp"
 #include "traad/core/errors.hpp"

@@ -1,14 +1,17 @@
 // The single-stage driver on a chain road (road/leaders.hpp, `ChainRoad`: rings and open lanes),
 // which takes the leaders inside its vehicle loop, against the same road without `front_leader`
 // (the road's `leaders` pass first): the same states, Jacobians and leader indices bit for bit,
-// out of place and in place, for doubles and duals, every scheme, clipped vehicles included.
+// out of place and in place, for doubles and duals (in a `TrafficState` and as a `DualArrayState`),
+// every scheme, clipped vehicles included.
 
 #include <doctest/doctest.h>
 
 #include <cstddef>
+#include <utility>
 #include <vector>
 
 #include <traad/autodiff/dual.hpp>
+#include <traad/autodiff/dual_arrays.hpp>
 #include <traad/integrators/ballistic.hpp>
 #include <traad/integrators/explicit_euler.hpp>
 #include <traad/integrators/map_step.hpp>
@@ -98,6 +101,28 @@ void check_step(const Model& model, const Road& road, const Integrator& integrat
         CHECK(out_a.v[i].d[1] == out_b.v[i].d[1]);
         CHECK(out_a.x[i].d[1] == out_b.x[i].d[1]);
     }
+
+    // The same duals stored as arrays (DualArrayState): the same bits, out of place and in place.
+    traad::DualArrayState<2> arrays, arrays_out;
+    arrays.resize(s.size());
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        arrays.x.set(i, da.x[i]);
+        arrays.v.set(i, da.v[i]);
+    }
+    auto check_arrays = [&](const traad::DualArrayState<2>& r) {
+        REQUIRE(r.size() == s.size());
+        for (std::size_t i = 0; i < s.size(); ++i) {
+            for (const auto& [got, want] : {std::pair{r.x[i], out_b.x[i]}, std::pair{r.v[i], out_b.v[i]}}) {
+                CHECK(got.v == want.v);
+                CHECK(got.d[0] == want.d[0]);
+                CHECK(got.d[1] == want.d[1]);
+            }
+        }
+    };
+    integrator.advance(model, road, arrays, t, arrays_out);
+    check_arrays(arrays_out);
+    integrator.advance(model, road, arrays, t, arrays);
+    check_arrays(arrays);
 }
 
 template <class Model, class Integrator>

@@ -7,6 +7,7 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <utility>
@@ -14,6 +15,7 @@
 
 #include <Eigen/Core>
 
+#include <traad/autodiff/dual_arrays.hpp>
 #include <traad/integrators/sumo_euler.hpp>
 #include <traad/jacobian/policies.hpp>
 #include <traad/models/idm.hpp>
@@ -113,6 +115,17 @@ TEST_CASE("SumoEuler: speed from the map, then x' = x + v' dt with the new speed
     CHECK(untouched.x == next.x);
     StepJacobian<double> J;
     CHECK_THROWS_AS(SumoEuler{0.1}.advance_with_jacobian(m, ring, fast, 0.0, untouched, l, J), traad::InvalidArgument);
+    // So is it in a state of duals stored as arrays (ColouredDual's step on a ring).
+    traad::DualArrayState<4> arrays, arrays_out;
+    arrays.resize(fast.size());
+    std::copy(fast.x.begin(), fast.x.end(), arrays.x.value());
+    std::copy(fast.v.begin(), fast.v.end(), arrays.v.value());
+    CHECK_THROWS_WITH_AS(SumoEuler{0.1}.advance(m, ring, arrays, 0.0, arrays_out), doctest::Contains("v[2]"),
+                         traad::InvalidArgument);
+    CHECK(arrays_out.size() == 0);
+    CHECK_THROWS_AS(traad::jacobian::ColouredDual{}(m, ring, SumoEuler{0.1}, fast, 0.0, untouched, J),
+                    traad::InvalidArgument);
+    CHECK(untouched.x == next.x);
     CHECK_THROWS_AS(SumoEuler{0.0}, traad::InvalidArgument);
     static_assert(!traad::IntegratorFor<SumoEuler, traad::Idm<>, traad::RingRoad>, "SumoEuler refuses an ODE model");
     static_assert(traad::MapModel<SumoIdm<>>, "SUMO's IDM is a map model");

@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 
+#include <traad/core/errors.hpp>
 #include <traad/integrators/explicit_euler.hpp>
 #include <traad/jacobian/colouring.hpp>
 #include <traad/jacobian/policies.hpp>
@@ -212,4 +213,87 @@ TEST_CASE("The leader colouring uses 2 colours on lanes and even rings, 3 on odd
     const std::vector<int> star{-1, 0, 0, 0, 1};
     c.update(star);
     CHECK(c.is_proper(star));
+}
+
+namespace {
+
+// A ring without `front_leader`: not a ChainRoad, so ColouredDual steps a TrafficState of duals
+// (its path for every other road) instead of a DualArrayState.
+struct RingWithoutFrontLeader {
+    traad::RingRoad ring;
+    template <class S>
+    void leaders(const TrafficState<S>& s, double t, traad::Leaders<S>& out) const {
+        ring.leaders(s, t, out);
+    }
+};
+
+}  // namespace
+
+TEST_CASE("ColouredDual reused across rings and lanes: the arrays path gives the bits of the dual-state path") {
+    const traad::Idm<> idm{};
+    const traad::ExplicitEuler euler{0.1};
+    traad::jacobian::ColouredDual reused;  // its seeds and leader colours are kept between calls
+    // Even and odd rings (2 and 3 colours), a ring of one, lanes: each change of the leader graph
+    // recolours, and a repeated graph keeps the seeds of the call before.
+    struct Case {
+        std::size_t n;
+        bool ring;
+        unsigned seed;
+    };
+    SUBCASE("across rings and lanes, each compared with a fresh policy, the dual-state path and Analytic") {
+        for (const Case c : {Case{8, true, 1}, Case{8, true, 2}, Case{9, true, 3}, Case{9, false, 4}, Case{9, true, 5},
+                             Case{8, true, 6}, Case{1, true, 7}, Case{1, false, 8}, Case{64, true, 9}}) {
+            CAPTURE(c.n);
+            CAPTURE(c.ring);
+            auto sc = traad::test::random_scenario(c.n, c.seed);
+            const traad::RingRoad ring{sc.ring_length};
+            StepJacobian<double> J, J_fresh, J_plain, J_analytic;
+            TrafficState<double> next, next_fresh, next_plain, next_analytic;
+            if (c.ring) {
+                traad::step(idm, ring, euler, sc.state, 3.0, next, J, reused);
+                traad::step(idm, ring, euler, sc.state, 3.0, next_fresh, J_fresh, traad::jacobian::ColouredDual{});
+                traad::jacobian::ColouredDual{}(idm, RingWithoutFrontLeader{ring}, euler, sc.state, 3.0, next_plain,
+                                                J_plain);
+                traad::step(idm, ring, euler, sc.state, 3.0, next_analytic, J_analytic, traad::jacobian::Analytic{});
+            } else {
+                const traad::OpenLane lane{};
+                traad::step(idm, lane, euler, sc.state, 3.0, next, J, reused);
+                traad::step(idm, lane, euler, sc.state, 3.0, next_fresh, J_fresh, traad::jacobian::ColouredDual{});
+                next_plain = next_fresh;
+                J_plain = J_fresh;
+                traad::step(idm, lane, euler, sc.state, 3.0, next_analytic, J_analytic, traad::jacobian::Analytic{});
+            }
+            CHECK(J.leader == J_analytic.leader);
+            CHECK(reused.colouring().count() == ((c.ring && c.n % 2 == 1 && c.n > 1) ? 3 : (c.n == 1 ? 1 : 2)));
+            CHECK(J.to_dense() == J_fresh.to_dense());
+            CHECK(J.to_dense() == J_plain.to_dense());
+            CHECK(next.x == next_fresh.x);
+            CHECK(next.v == next_plain.v);
+            CHECK(next.x == next_analytic.x);
+            CHECK(next.v == next_analytic.v);
+            const double scale = traad::test::scale_of(J_analytic.to_dense());
+            CHECK((J.to_dense() - J_analytic.to_dense()).cwiseAbs().maxCoeff() <= 1e-12 * scale);
+        }
+    }
+    SUBCASE("in place, the next state over the one it was computed from") {
+        auto sc = traad::test::random_scenario(7, 21);
+        const traad::RingRoad ring{sc.ring_length};
+        StepJacobian<double> J, J_expected;
+        TrafficState<double> expected;
+        traad::step(idm, ring, euler, sc.state, 3.0, expected, J_expected, traad::jacobian::ColouredDual{});
+        traad::step(idm, ring, euler, sc.state, 3.0, sc.state, J, reused);
+        CHECK(sc.state.x == expected.x);
+        CHECK(sc.state.v == expected.v);
+        CHECK(J.to_dense() == J_expected.to_dense());
+    }
+    SUBCASE("a state with one speed too few is refused before anything is written") {
+        auto sc = traad::test::random_scenario(6, 22);
+        const traad::RingRoad ring{sc.ring_length};
+        sc.state.v.pop_back();
+        StepJacobian<double> J;
+        TrafficState<double> next;
+        CHECK_THROWS_AS(reused(idm, ring, euler, sc.state, 3.0, next, J), traad::InvalidArgument);
+        CHECK(next.size() == 0);
+        CHECK(J.size() == 0);
+    }
 }

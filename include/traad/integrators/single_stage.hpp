@@ -51,6 +51,7 @@
 #include <utility>
 
 #include "traad/autodiff/dual.hpp"
+#include "traad/autodiff/dual_arrays.hpp"
 #include "traad/core/config.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/math.hpp"
@@ -133,9 +134,10 @@ decltype(auto) with_step_kernel(const Model& model, double dt, F&& f) {
         return model.with_kernel(std::forward<F>(f));
 }
 
-/// The model's own precondition on a state, when it has one (SumoIdm's speed limit).
-template <class Model, class S>
-void check_model_state(const Model& model, const TrafficState<S>& state, std::string_view context) {
+/// The model's own precondition on a state (a `TrafficState` or a `DualArrayState`), when it has
+/// one (SumoIdm's speed limit).
+template <class Model, class State>
+void check_model_state(const Model& model, const State& state, std::string_view context) {
     if constexpr (requires { model.check_speeds(state, context); }) model.check_speeds(state, context);
 }
 
@@ -200,6 +202,43 @@ public:
                 batched_speeds(kernel, n, t, x, v, spacing, v_lead, out.x.data(), out.v.data());
             else
                 each_vehicle(*this, kernel, n, t, x, v, spacing, v_lead, out.x.data(), out.v.data());
+        });
+    }
+
+    /// One step of a state of K-direction duals in structure-of-arrays form (`DualArrayState`) on
+    /// a chain road, into `out` (which may alias `in`): the per-vehicle update of `advance`, each
+    /// vehicle's duals gathered from the arrays into registers and its result scattered back, so
+    /// the vehicle loop vectorises across vehicles (jacobian::ColouredDual's step on such roads).
+    /// Gives the values and derivatives that `advance` gives on a `TrafficState` of the same duals.
+    template <class Model, ChainRoad Road, int K>
+        requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
+    void advance(const Model& model, const Road& road, const DualArrayState<K>& in, double t,
+                 DualArrayState<K>& out) const {
+        static_assert(std::is_same_v<typename Model::Scalar, double>,
+                      "a DualArrayState carries the state's directions only: the model's parameters must be double");
+        require_consistent_sizes(in, "advance: in");
+        detail::check_model_state(model, in, Scheme::name);
+        const std::size_t n = in.size();
+        if (n == 0) {
+            out.resize(0);
+            return;
+        }
+        const auto front = road.front_leader(in, t);  // before `out` is written
+        out.resize(n);
+        detail::with_step_kernel(model, dt_, [&](const auto kernel) TRAAD_FLATTEN {
+            // Backwards, as `each_vehicle_of_chain`: in place, every vehicle reads its leader's
+            // start state before the leader's update overwrites it.
+            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+            for (std::size_t j = 1; j < n; ++j) {
+                const std::size_t i = n - j;
+                const auto x = in.x[i], x_lead = in.x[i - 1];
+                const auto next = vehicle_step(kernel, x, in.v[i], x_lead - x, in.v[i - 1], VehicleContext{t, i});
+                out.x.set(i, next.x);
+                out.v.set(i, next.v);
+            }
+            const auto first = vehicle_step(kernel, in.x[0], in.v[0], front.spacing, front.v_lead, VehicleContext{t, 0});
+            out.x.set(0, first.x);
+            out.v.set(0, first.v);
         });
     }
 

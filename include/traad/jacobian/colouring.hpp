@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 namespace traad::jacobian {
@@ -36,6 +37,7 @@ public:
             if (leader[i] >= 0 && static_cast<std::size_t>(leader[i]) != i)
                 followers_[static_cast<std::size_t>(fill_[static_cast<std::size_t>(leader[i])]++)] = static_cast<int>(i);
 
+        ++generation_;
         colour_.assign(n, -1);
         count_ = 0;
         forbidden_.clear();
@@ -57,6 +59,11 @@ public:
 
     /// Colour of vehicle i, in [0, count()).
     int colour(std::size_t i) const { return colour_[i]; }
+    /// The colours of vehicles 0 … N − 1.
+    const int* colours() const noexcept { return colour_.data(); }
+    /// Counts the colourings computed (1 after the first `update`): unchanged while `update`
+    /// finds the leaders unchanged, so a caller can keep what it derived from the colours.
+    std::uint64_t generation() const noexcept { return generation_; }
     /// Number of colours used.
     int count() const noexcept { return count_; }
     /// True when c(i) ≠ c(L(i)) for every vehicle with a leader other than itself.
@@ -73,6 +80,7 @@ private:
     std::vector<int> colour_;
     std::vector<int> offset_, fill_, followers_, forbidden_;
     int count_ = 0;
+    std::uint64_t generation_ = 0;
 };
 
 }  // namespace traad::jacobian

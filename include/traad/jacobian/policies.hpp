@@ -27,10 +27,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <type_traits>
 #include <vector>
 
 #include "traad/autodiff/dual.hpp"
+#include "traad/autodiff/dual_arrays.hpp"
 #include "traad/core/config.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/random.hpp"
@@ -105,6 +107,14 @@ template <int K>
 struct DualBuffers {
     TrafficState<traad::Dual<double, K>> in, out;
     Leaders<traad::Dual<double, K>> leaders;
+};
+
+template <int K>
+struct DualArrayBuffers {
+    DualArrayState<K> in, out;
+    std::vector<int> leader_colour;       // c(L(i)), −1 without a leader in the state
+    std::uint64_t seeded_generation = 0;  // the colouring these and `in`'s seeds are for (0: none)
+    std::size_t seeded_size = 0;
 };
 
 }  // namespace detail
@@ -185,15 +195,21 @@ private:
 
 /// Forward-mode duals through the whole step (road, model and integrator as one function of
 /// the state) with a colouring of the leader graph (`LeaderColouring`): 4 directions for an
-/// open lane or an even ring, 6 for an odd ring, more passes only for unusual graphs.
+/// open lane or an even ring, 6 for an odd ring, more passes only for unusual graphs. Where the
+/// integrator steps a `DualArrayState` (a single-stage scheme on a chain road), the duals are
+/// stored one array per direction and one pass takes all colours, so the step's vehicle loop
+/// vectorises across vehicles; elsewhere they are a `TrafficState` of duals.
 class ColouredDual {
 public:
     template <class Model, class Road, SingleStageIntegrator Integrator>
     void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
                     double t, TrafficState<double>& out, StepJacobian<double>& J) {
-        road.leaders(in, t, probe_);
-        colouring_.update(probe_.index);
+        leader_graph(road, in, t);
         detail::prepare(J, probe_.index);
+        if constexpr (requires { integrator.advance(model, road, arrays4_.in, t, arrays4_.out); }) {
+            if (colouring_.count() <= 2) return run_arrays(arrays4_, model, road, integrator, in, t, out, J);
+            if (colouring_.count() <= 3) return run_arrays(arrays6_, model, road, integrator, in, t, out, J);
+        }
         if (colouring_.count() <= 2)
             run(buffers4_, model, road, integrator, in, t, out, J);
         else
@@ -224,10 +240,100 @@ private:
         }
     }
 
+    // The leaders' indices into probe_.index, coloured. On a chain road they are i − 1 and the
+    // front's (the `ChainRoad` contract), so only a change of the front's or of N recolours.
+    template <class Road>
+    void leader_graph(const Road& road, const TrafficState<double>& in, double t) {
+        if constexpr (ChainRoad<Road>) {
+            require_consistent_sizes(in, "ColouredDual: in");  // before the road reads it
+            const std::size_t n = in.size();
+            if (n > 0) {
+                const int front = road.front_leader(in, t).index;
+                if (probe_.index.size() == n && probe_.index[0] == front && colouring_.generation() > 0) return;
+                probe_.index.resize(n);
+                probe_.index[0] = front;
+                for (std::size_t i = 1; i < n; ++i) probe_.index[i] = static_cast<int>(i - 1);
+                colouring_.update(probe_.index);
+                return;
+            }
+        }
+        road.leaders(in, t, probe_);
+        colouring_.update(probe_.index);
+    }
+
+    // One pass of all colours (C = K/2 <= 3) on duals in structure-of-arrays form, where the
+    // integrator steps such a state (a chain road): the vehicle loop vectorises across vehicles.
+    template <int K, class Model, class Road, class Integrator>
+    void run_arrays(detail::DualArrayBuffers<K>& b, const Model& model, const Road& road, const Integrator& integrator,
+                    const TrafficState<double>& in, double t, TrafficState<double>& out, StepJacobian<double>& J) {
+        constexpr int colours = K / 2;
+        const std::size_t n = in.size();
+        const int* colour = colouring_.colours();
+        b.in.resize(n);
+        std::copy_n(in.x.data(), n, b.in.x.value());
+        std::copy_n(in.v.data(), n, b.in.v.value());
+        // Colour c's x-seed is direction 2c, its v-seed direction 2c + 1. The seeds depend on the
+        // colouring alone, so they are written only when it changed.
+        const int* leader = probe_.index.data();
+        if (b.seeded_generation != colouring_.generation() || b.seeded_size != n) {
+            // And the colour of each vehicle's leader in the state (−1: none, or itself).
+            b.leader_colour.resize(n);
+            for (std::size_t i = 0; i < n; ++i) {
+                const int l = leader[i];
+                b.leader_colour[i] = (l >= 0 && static_cast<std::size_t>(l) != i) ? colour[l] : -1;
+            }
+            for (int c = 0; c < colours; ++c) {
+                double* x_seed = b.in.x.derivative(2 * c);
+                double* v_seed = b.in.v.derivative(2 * c + 1);
+                std::fill_n(b.in.x.derivative(2 * c + 1), n, 0.0);
+                std::fill_n(b.in.v.derivative(2 * c), n, 0.0);
+                for (std::size_t j = 0; j < n; ++j) x_seed[j] = v_seed[j] = colour[j] == c ? 1.0 : 0.0;
+            }
+            b.seeded_generation = colouring_.generation();
+            b.seeded_size = n;
+        }
+        integrator.advance(model, road, b.in, t, b.out);
+        // Row block i: its own columns in the directions of c(i), its leader's in those of c(L(i))
+        // (zero without a leader in the state, or with itself as leader: `prepare`'s zeros).
+        const auto rows = J.position_rows();
+        const int* leader_colour = b.leader_colour.data();
+        const DualArrayState<K>& d = b.out;
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = 0; i < n; ++i) {
+            const int own = colour[i], lead = leader_colour[i];
+            double xx = 0.0, xv = 0.0, vx = 0.0, vv = 0.0, lxx = 0.0, lxv = 0.0, lvx = 0.0, lvv = 0.0;
+            for (int c = 0; c < colours; ++c) {
+                const double dxx = d.x.derivative(2 * c)[i], dxv = d.x.derivative(2 * c + 1)[i];
+                const double dvx = d.v.derivative(2 * c)[i], dvv = d.v.derivative(2 * c + 1)[i];
+                xx = own == c ? dxx : xx;
+                xv = own == c ? dxv : xv;
+                vx = own == c ? dvx : vx;
+                vv = own == c ? dvv : vv;
+                lxx = lead == c ? dxx : lxx;
+                lxv = lead == c ? dxv : lxv;
+                lvx = lead == c ? dvx : lvx;
+                lvv = lead == c ? dvv : lvv;
+            }
+            rows.xx[i] = xx;
+            rows.xv[i] = xv;
+            J.vx[i] = vx;
+            J.vv[i] = vv;
+            rows.lxx[i] = lxx;
+            rows.lxv[i] = lxv;
+            J.lvx[i] = lvx;
+            J.lvv[i] = lvv;
+        }
+        out.resize(n);
+        std::copy_n(b.out.x.value(), n, out.x.data());
+        std::copy_n(b.out.v.value(), n, out.v.data());
+    }
+
     Leaders<double> probe_;
     LeaderColouring colouring_;
     detail::DualBuffers<4> buffers4_;
     detail::DualBuffers<6> buffers6_;
+    detail::DualArrayBuffers<4> arrays4_;
+    detail::DualArrayBuffers<6> arrays6_;
 };
 
 /// Forward-mode duals over all 2N input directions, 8 per pass (4 vehicles): the naive

@@ -510,8 +510,9 @@ public:
 
     /// Throws InvalidArgument naming the first vehicle faster than v0: SUMO then takes a
     /// braking branch that depends on its lane layout, which this model does not reproduce.
-    template <class S>
-    void check_speeds(const TrafficState<S>& s, std::string_view context) const {
+    /// `s` is a `TrafficState` or a `DualArrayState`.
+    template <class State>
+    void check_speeds(const State& s, std::string_view context) const {
         const double v0 = value_of(p_.idm.desired_speed);
         // A count first, which vectorises (an early exit would not); the search only on failure.
         std::size_t faster = 0;

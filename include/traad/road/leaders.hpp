@@ -17,6 +17,8 @@
 #include <cmath>
 #include <concepts>
 #include <cstddef>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "traad/autodiff/dual.hpp"
@@ -71,6 +73,11 @@ inline void leaders_along(const Leaders<double>& l, const TrafficState<double>& 
         }
     }
 }
+
+/// The scalar of a state's positions: S for a `TrafficState<S>`, `Dual<double, K>` for a
+/// `DualArrayState<K>` (whose elements are read by value).
+template <class State>
+using state_scalar_t = std::remove_cvref_t<decltype(std::declval<const State&>().x[0])>;
 
 /// What a road says of its front vehicle (vehicle 0): its leader's index (or
 /// `Leaders<S>::no_leader`), the spacing to it and its speed, as `leaders` gives them.

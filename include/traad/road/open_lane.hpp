@@ -118,9 +118,11 @@ public:
     }
 
     /// Vehicle 0's leader (`ChainRoad`), as `leaders` gives it: the prescribed leader at time t,
-    /// or a free road. The state must hold at least one vehicle.
-    template <class S>
-    FrontLeader<S> front_leader(const TrafficState<S>& s, double t) const {
+    /// or a free road. The state (a `TrafficState` or a `DualArrayState`) must hold at least one
+    /// vehicle.
+    template <class State>
+    auto front_leader(const State& s, double t) const -> FrontLeader<state_scalar_t<State>> {
+        using S = state_scalar_t<State>;
         if (leader_) return {Leaders<S>::no_leader, S(leader_->position(t)) - s.x[0], S(leader_->speed(t))};
         return {Leaders<S>::no_leader, S(std::numeric_limits<double>::infinity()), s.v[0]};
     }

@@ -46,9 +46,10 @@ public:
     }
 
     /// Vehicle 0's leader (`ChainRoad`): vehicle N − 1 across the seam, as `leaders` gives it
-    /// (itself on a ring of one). The state must hold at least one vehicle.
-    template <class S>
-    FrontLeader<S> front_leader(const TrafficState<S>& s, double /*t*/) const {
+    /// (itself on a ring of one). The state (a `TrafficState` or a `DualArrayState`) must hold at
+    /// least one vehicle.
+    template <class State>
+    auto front_leader(const State& s, double /*t*/) const -> FrontLeader<state_scalar_t<State>> {
         const std::size_t n = s.size();
         return {static_cast<int>(n - 1), s.x[n - 1] - s.x[0] + length_, s.v[n - 1]};
     }

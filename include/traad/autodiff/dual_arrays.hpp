@@ -1,0 +1,101 @@
+#pragma once
+/// \file
+/// `DualArrays<T, K>`: N duals of width K in structure-of-arrays form — the N values in one
+/// array, the N derivatives of each direction k in an array of their own — and `DualArrayState<K>`,
+/// a traffic state of such duals.
+///
+/// A `std::vector<Dual<T, K>>` interleaves each value with its K derivatives (stride K + 1), so
+/// a loop over vehicles on it can at best vectorise across the K directions of one vehicle. With
+/// one array per component, the loop loads K + 1 contiguous vectors and vectorises across
+/// vehicles, the way a plain `double` loop does: the integrators' `advance` on a `DualArrayState`
+/// gathers each vehicle's duals into registers, runs the same per-vehicle update as on any other
+/// scalar, and scatters the result (jacobian::ColouredDual's step on a chain road).
+///
+///     traad::DualArrays<double, 2> a(3);
+///     a.value()[1] = 4.0;          // the value row
+///     a.derivative(0)[1] = 1.0;    // direction 0's row
+///     const traad::Dual<double, 2> d = a[1];   // {4, {1, 0}}
+///     a.set(2, d * d);
+
+#include <cstddef>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "traad/autodiff/dual.hpp"
+#include "traad/core/errors.hpp"
+
+namespace traad {
+
+/// N duals of width K, each component in its own contiguous row of N (file comment).
+template <class T, int K>
+class DualArrays {
+    static_assert(K >= 1, "traad::DualArrays: the number of directions K must be at least 1");
+
+public:
+    using value_type = Dual<T, K>;
+
+    DualArrays() = default;
+    /// N duals, all zero.
+    explicit DualArrays(std::size_t n) { resize(n); }
+
+    /// Number of duals.
+    std::size_t size() const noexcept { return n_; }
+    /// N duals. The contents after a resize that changes N are unspecified (the rows move; fill
+    /// them before use). Keeps capacity, so a reused array does not allocate.
+    void resize(std::size_t n) {
+        n_ = n;
+        data_.resize((static_cast<std::size_t>(K) + 1) * n);
+    }
+
+    /// The row of the N values.
+    T* value() noexcept { return data_.data(); }
+    const T* value() const noexcept { return data_.data(); }
+    /// The row of the N derivatives in direction k, 0 <= k < K.
+    T* derivative(int k) noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * n_; }
+    const T* derivative(int k) const noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * n_; }
+
+    /// Dual i, gathered from the K + 1 rows.
+    value_type operator[](std::size_t i) const noexcept {
+        value_type d;
+        d.v = data_[i];
+        for (std::size_t k = 0; k < std::size_t(K); ++k) d.d[k] = data_[(k + 1) * n_ + i];
+        return d;
+    }
+    /// Scatters `d` into position i of the K + 1 rows.
+    void set(std::size_t i, const value_type& d) noexcept {
+        data_[i] = d.v;
+        for (std::size_t k = 0; k < std::size_t(K); ++k) data_[(k + 1) * n_ + i] = d.d[k];
+    }
+
+private:
+    std::vector<T> data_;  // row r (0: values, k + 1: direction k) at offset r·N
+    std::size_t n_ = 0;
+};
+
+/// Positions (m) and speeds (m/s) of N vehicles as duals of width K in structure-of-arrays form;
+/// vehicle 0 is the front-most, as in `TrafficState`.
+template <int K>
+struct DualArrayState {
+    DualArrays<double, K> x;  ///< positions, m
+    DualArrays<double, K> v;  ///< speeds, m/s
+
+    /// Number of vehicles.
+    std::size_t size() const noexcept { return x.size(); }
+    /// Resizes both; keeps capacity.
+    void resize(std::size_t n) {
+        x.resize(n);
+        v.resize(n);
+    }
+};
+
+/// Throws InvalidArgument unless the state's positions and speeds have the same length (both are
+/// public, so a caller can resize one alone).
+template <int K>
+void require_consistent_sizes(const DualArrayState<K>& s, std::string_view context) {
+    if (s.x.size() != s.v.size()) [[unlikely]]
+        detail::throw_invalid(context, "state.v.size()", static_cast<double>(s.v.size()),
+                              "state.x.size() = " + std::to_string(s.x.size()) + " (one speed per position)");
+}
+
+}  // namespace traad
