@@ -104,7 +104,8 @@ def peers_section(step, eigen, torch) -> list[str]:
     out += ["", "| ratio (same run) | " + " | ".join(f"N = {n}" for n in sizes) + " |", "|---|" + "---|" * len(sizes)]
     for label, (a, pa), (b, pb) in [
             ("PyTorch / traad Analytic", (torch, "torch_jacobian/{}"), (step, "analytic/{}")),
-            ("Eigen coloured / traad ColouredDual", (eigen, "eigen_coloured/{}"), (step, "coloured_dual/{}")),
+            ("Eigen coloured / traad ColouredDual (one binary, policy called directly)",
+             (eigen, "eigen_coloured/{}"), (eigen, "traad_coloured/{}")),
             ("Eigen coloured / traad Dual", (eigen, "eigen_coloured/{}"), (step, "dual/{}")),
             ("Eigen 2N directions / traad Dual", (eigen, "eigen_dense/{}"), (step, "dual/{}"))]:
         cells = []

@@ -2,7 +2,8 @@
 // which takes the leaders inside its vehicle loop, against the same road without `front_leader`
 // (the road's `leaders` pass first): the same states, Jacobians and leader indices bit for bit,
 // out of place and in place, for doubles and duals (in a `TrafficState` and as a `DualArrayState`),
-// every scheme, clipped vehicles included.
+// every scheme, clipped vehicles included; and `transpose_step`, Jᵀw without J, against the
+// stored Jacobian's `apply_transpose`.
 
 #include <doctest/doctest.h>
 
@@ -123,6 +124,17 @@ void check_step(const Model& model, const Road& road, const Integrator& integrat
     check_arrays(arrays_out);
     integrator.advance(model, road, arrays, t, arrays);
     check_arrays(arrays);
+
+    // Jᵀw in one vehicle loop (transpose_step), J never formed: the bits of J.apply_transpose(w).
+    traad::TrafficState<double> w(s.size()), expected, lambda, lead;
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        w.x[i] = 0.3 - 0.01 * static_cast<double>(i);
+        w.v[i] = 1.0 + 0.02 * static_cast<double>(i % 7);
+    }
+    Ja.apply_transpose(w, expected);
+    integrator.transpose_step(model, road, s, t, w, lambda, lead);
+    CHECK(lambda.x == expected.x);
+    CHECK(lambda.v == expected.v);
 }
 
 template <class Model, class Integrator>
@@ -152,4 +164,24 @@ TEST_CASE("On rings and open lanes the driver's in-loop leaders give the leaders
         check_roads(traad::Krauss<>{p}, traad::MapStep{0.5});
         check_roads(traad::Gipps<>{}, traad::MapStep{0.5});
     }
+}
+
+TEST_CASE("transpose_step refuses a cotangent of the wrong size, an aliased output and a bad state") {
+    const traad::Idm<> idm{};
+    const traad::ExplicitEuler euler{0.1};
+    const auto sc = traad::test::random_scenario(6, 5);
+    const traad::RingRoad ring{sc.ring_length};
+    traad::TrafficState<double> w(6), lambda, lead;
+    traad::TrafficState<double> short_w(5);
+    CHECK_THROWS_WITH_AS(euler.transpose_step(idm, ring, sc.state, 0.0, short_w, lambda, lead),
+                         doctest::Contains("w.size()"), traad::InvalidArgument);
+    CHECK_THROWS_WITH_AS(euler.transpose_step(idm, ring, sc.state, 0.0, w, w, lead), doctest::Contains("lambda"),
+                         traad::InvalidArgument);
+    auto bad = sc.state;
+    bad.v.pop_back();
+    CHECK_THROWS_AS(euler.transpose_step(idm, ring, bad, 0.0, w, lambda, lead), traad::InvalidArgument);
+    CHECK(lambda.size() == 0);  // nothing written before the checks
+    const traad::TrafficState<double> none;
+    euler.transpose_step(idm, ring, none, 0.0, none, lambda, lead);
+    CHECK(lambda.size() == 0);
 }

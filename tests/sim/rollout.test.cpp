@@ -9,7 +9,9 @@
 #include <numeric>
 
 #include <traad/autodiff/dual.hpp>
+#include <traad/integrators/ballistic.hpp>
 #include <traad/integrators/explicit_euler.hpp>
+#include <traad/integrators/semi_implicit_euler.hpp>
 #include <traad/jacobian/policies.hpp>
 #include <traad/models/idm.hpp>
 #include <traad/road/open_lane.hpp>
@@ -295,4 +297,46 @@ TEST_CASE("A Rollout takes a Jacobian policy: every policy gives Analytic's stat
     // Only Analytic gives the parameter Jacobians.
     CHECK_THROWS_WITH_AS((traad::Rollout{idm, ring, euler, traad::RolloutOptions{}, traad::jacobian::Dual{}}),
                          doctest::Contains("parameter_gradient"), traad::InvalidArgument);
+}
+
+TEST_CASE("Without parameter gradients a chain road's backward pass applies J_k without forming it, in the stored bits") {
+    // The recomputing rollout then takes SingleStage::transpose_step; storing the Jacobians
+    // takes StepJacobian::apply_transpose. Both, and the run with parameter gradients, agree.
+    const auto check = [](const auto& road, const auto& integrator, const traad::TrafficState<double>& s0) {
+        const std::size_t n = s0.size(), steps = 60;
+        auto objective_gradient = [&](std::size_t k, const traad::TrafficState<double>& s,
+                                      traad::TrafficState<double>& g) {
+            for (std::size_t i = 0; i < n; ++i) {
+                g.v[i] += (k == steps ? 1.0 : 0.01);
+                g.x[i] += 1e-3 * std::sin(s.x[i]);
+            }
+        };
+        traad::RolloutOptions fused, stored, with_parameters;
+        fused.parameter_gradient = stored.parameter_gradient = false;
+        stored.store_jacobians = true;
+        const traad::Idm<> idm{traad::IdmParameters<>::flow_highway()};
+        traad::Rollout a{idm, road, integrator, fused};
+        traad::Rollout b{idm, road, integrator, stored};
+        traad::Rollout c{idm, road, integrator, with_parameters};
+        for (auto* r : {&a, &b, &c}) r->run(s0, steps);
+        const auto ga = a.gradient_of_sum(objective_gradient);
+        const auto gb = b.gradient_of_sum(objective_gradient);
+        const auto gc = c.gradient_of_sum(objective_gradient);
+        CHECK(ga.initial_state.x == gb.initial_state.x);
+        CHECK(ga.initial_state.v == gb.initial_state.v);
+        CHECK(ga.initial_state.x == gc.initial_state.x);
+        CHECK(ga.initial_state.v == gc.initial_state.v);
+        CHECK(ga.parameters.cwiseAbs().maxCoeff() == 0.0);
+        CHECK(gc.parameters.cwiseAbs().maxCoeff() > 0.0);
+    };
+    for (const std::size_t n : {std::size_t{1}, std::size_t{7}, std::size_t{22}}) {
+        CAPTURE(n);
+        const traad::RingRoad ring{15.0 * static_cast<double>(n)};
+        auto s0 = ring.evenly_spaced(n, 6.0);
+        if (n > 1) s0.x[1] -= 3.0;  // a wave
+        check(ring, traad::ExplicitEuler{0.1}, s0);
+        check(ring, traad::SemiImplicitEuler{0.1}, s0);
+        const traad::OpenLane led{traad::LeaderProfile{s0.x[0] + 20.0, 1.0, {6.0, 4.0, 8.0, 5.0}}};
+        check(led, traad::Ballistic{0.1}, s0);
+    }
 }

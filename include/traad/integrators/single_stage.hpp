@@ -46,6 +46,7 @@
 #include <algorithm>
 #include <array>
 #include <cstddef>
+#include <string>
 #include <string_view>
 #include <type_traits>
 #include <utility>
@@ -274,8 +275,49 @@ public:
             // Before `out` is written (in may alias out).
             if (params) parameter_rows(model, kernel, t, in, leaders, *params);
             rows(kernel, 0, n, t, dt_, in.x.data(), in.v.data(),
-                 LeaderArrays{leaders.spacing.data(), leaders.v_lead.data()}, J, out.x.data(), out.v.data());
+                 LeaderArrays{leaders.spacing.data(), leaders.v_lead.data()},
+                 JacobianRows(J, out.x.data(), out.v.data()));
         });
+    }
+
+    /// λ = J(s)ᵀ w for the step from `s` at time t on a chain road, without forming J: the
+    /// vector-Jacobian product of `advance_with_jacobian`'s J, in the same bits as its
+    /// `apply_transpose`, computed in one vehicle loop (a rollout's backward pass, sim/rollout.hpp).
+    /// `lead` is scratch (each vehicle's part of its leader's λ). `lambda` must not alias `w`.
+    template <class Model, ChainRoad Road>
+        requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
+    void transpose_step(const Model& model, const Road& road, const TrafficState<double>& s, double t,
+                        const TrafficState<double>& w, TrafficState<double>& lambda, TrafficState<double>& lead) const {
+        static_assert(std::is_same_v<typename Model::Scalar, double>, "analytic Jacobians need double parameters");
+        require_consistent_sizes(s, "transpose_step: s");
+        detail::check_model_state(model, s, Scheme::name);
+        const std::size_t n = s.size();
+        if (w.x.size() != n || w.v.size() != n)
+            detail::throw_invalid("transpose_step", "w.size()", static_cast<double>(w.x.size()),
+                                  "the number of vehicles (" + std::to_string(n) + "), as many speeds");
+        if (&lambda == &w) detail::throw_invalid("transpose_step", "lambda", 0.0, "a state other than w");
+        lambda.resize(n);
+        if (n == 0) return;
+        lead.resize(n);
+        const FrontLeader<double> front = road.front_leader(s, t);
+        detail::with_step_kernel(model, dt_, [&](const auto kernel) {
+            chain_rows(kernel, n, t, dt_, s.x.data(), s.v.data(), front,
+                       TransposedRows{w.x.data(), w.v.data(), lambda.x.data(), lambda.v.data(), lead.x.data(),
+                                      lead.v.data()});
+        });
+        double* lx = lambda.x.data();
+        double* lv = lambda.v.data();
+        const double* ax = lead.x.data();
+        const double* av = lead.v.data();
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = 0; i + 1 < n; ++i) {  // vehicle i + 1 follows vehicle i
+            lx[i] += ax[i + 1];
+            lv[i] += av[i + 1];
+        }
+        if (front.index >= 0) {  // the ring's seam: vehicle 0 follows front.index
+            lx[front.index] += ax[0];
+            lv[front.index] += av[0];
+        }
     }
 
     /// One vehicle's update and blocks from the model's output and partials: the scheme's own
@@ -447,30 +489,25 @@ private:
         std::pair<double, double> operator()(std::size_t i) const { return {x[i - 1] - x[i], v[i - 1]}; }
     };
 
-    // The step and its Jacobian entries of vehicles [first, last) (file comment). Every array is
-    // written at index i only (x_out may be x, v_out may be v, with `LeaderArrays`), so the loop
-    // has no loop-carried dependence. Flattened: with the scheme's and the model's partials inlined
-    // the loop vectorises (Ballistic's did not otherwise, at half the speed).
-    template <class Kernel, class LeaderOf>
-    TRAAD_FLATTEN static void rows(const Kernel kernel, std::size_t first, std::size_t last, double t, double dt,
-                                   const double* x, const double* v, const LeaderOf leader_of,
-                                   StepJacobian<double>& J, double* x_out, double* v_out) {
-        const double len = kernel.length;
-        double* jvx = J.vx.data();
-        double* jvv = J.vv.data();
-        double* jlvx = J.lvx.data();
-        double* jlvv = J.lvv.data();
-        [[maybe_unused]] StepJacobian<double>::PositionRows pos{};
-        if constexpr (!position_rows_uniform()) pos = J.position_rows();
-        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-        for (std::size_t i = first; i < last; ++i) {
-            const auto [spacing, v_lead] = leader_of(i);
-            const ModelPartials p = model_partials(kernel, v[i], v_lead, spacing - len, dt, VehicleContext{t, i});
-            const VehicleBlocks b = vehicle_blocks(x[i], v[i], p, dt);
-            jvx[i] = b.vx;
-            jvv[i] = b.vv;
-            jlvx[i] = b.lvx;
-            jlvv[i] = b.lvv;
+    // What `rows` does with vehicle i's update and blocks: `JacobianRows` writes them into J and
+    // the next state; `TransposedRows` applies them to a cotangent w instead (λ = Jᵀw, never
+    // forming J): vehicle i's own part into λ_i and its leader's part into `lead` at index i, which
+    // `transpose_step` then adds to λ of the leader.
+    struct JacobianRows {
+        double *vx, *vv, *lvx, *lvv;
+        StepJacobian<double>::PositionRows pos;
+        double *x_out, *v_out;
+
+        JacobianRows(StepJacobian<double>& J, double* x_next, double* v_next)
+            : vx(J.vx.data()), vv(J.vv.data()), lvx(J.lvx.data()), lvv(J.lvv.data()), pos{}, x_out(x_next),
+              v_out(v_next) {
+            if constexpr (!position_rows_uniform()) pos = J.position_rows();
+        }
+        void operator()(std::size_t i, const VehicleBlocks& b) const {
+            vx[i] = b.vx;
+            vv[i] = b.vv;
+            lvx[i] = b.lvx;
+            lvv[i] = b.lvv;
             if constexpr (!position_rows_uniform()) {
                 pos.xx[i] = b.xx;
                 pos.xv[i] = b.xv;
@@ -480,16 +517,54 @@ private:
             x_out[i] = b.x;
             v_out[i] = b.v;
         }
+    };
+    struct TransposedRows {
+        const double *wx, *wv;
+        double *lambda_x, *lambda_v, *lead_x, *lead_v;
+
+        // The sums in the order of StepJacobian::apply_transpose, so both give the same bits.
+        void operator()(std::size_t i, const VehicleBlocks& b) const {
+            lambda_x[i] = b.xx * wx[i] + b.vx * wv[i];
+            lambda_v[i] = b.xv * wx[i] + b.vv * wv[i];
+            if constexpr (position_rows_uniform()) {  // no leader entries in the position rows
+                lead_x[i] = b.lvx * wv[i];
+                lead_v[i] = b.lvv * wv[i];
+            } else {
+                lead_x[i] = b.lxx * wx[i] + b.lvx * wv[i];
+                lead_v[i] = b.lxv * wx[i] + b.lvv * wv[i];
+            }
+        }
+    };
+
+    // The blocks of vehicles [first, last) (file comment), each handed to `sink`. Every array is
+    // read or written at index i only (x_out may be x, v_out may be v, with `LeaderArrays`), so
+    // the loop has no loop-carried dependence. Flattened: with the scheme's and the model's
+    // partials inlined the loop vectorises (Ballistic's did not otherwise, at half the speed).
+    template <class Kernel, class LeaderOf, class Sink>
+    TRAAD_FLATTEN static void rows(const Kernel kernel, std::size_t first, std::size_t last, double t, double dt,
+                                   const double* x, const double* v, const LeaderOf leader_of, const Sink sink) {
+        const double len = kernel.length;
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = first; i < last; ++i) {
+            const auto [spacing, v_lead] = leader_of(i);
+            const ModelPartials p = model_partials(kernel, v[i], v_lead, spacing - len, dt, VehicleContext{t, i});
+            sink(i, vehicle_blocks(x[i], v[i], p, dt));
+        }
     }
 
     // `rows` on a chain road, out of place (the loop vectorises only forwards, which in place
     // would read updated leaders): vehicles 1 … N − 1 behind their predecessors, vehicle 0 behind
     // `front`, and J.leader (i − 1, the front's index for vehicle 0).
+    template <class Kernel, class Sink>
+    static void chain_rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x, const double* v,
+                           const FrontLeader<double>& front, const Sink sink) {
+        rows(kernel, 1, n, t, dt, x, v, Predecessors{x, v}, sink);
+        rows(kernel, 0, 1, t, dt, x, v, LeaderArrays{&front.spacing, &front.v_lead}, sink);
+    }
     template <class Kernel>
     static void chain_rows(const Kernel kernel, std::size_t n, double t, double dt, const double* x, const double* v,
                            const FrontLeader<double>& front, StepJacobian<double>& J, double* x_out, double* v_out) {
-        rows(kernel, 1, n, t, dt, x, v, Predecessors{x, v}, J, x_out, v_out);
-        rows(kernel, 0, 1, t, dt, x, v, LeaderArrays{&front.spacing, &front.v_lead}, J, x_out, v_out);
+        chain_rows(kernel, n, t, dt, x, v, front, JacobianRows(J, x_out, v_out));
         int* leader = J.leader.data();
         leader[0] = front.index;
         for (std::size_t i = 1; i < n; ++i) leader[i] = static_cast<int>(i - 1);

@@ -22,7 +22,9 @@
 /// J_k is what the integrator produces: a `StepJacobian` from `advance_with_jacobian` for a
 /// single-stage integrator, or the integrator's own `StepLinearisation` (from
 /// `advance_with_linearisation`, e.g. Rk4's chain of stage Jacobians) when it has one; both
-/// offer `apply_transpose`.
+/// offer `apply_transpose`. A single-stage integrator on a chain road recomputes and applies
+/// J_k in one vehicle loop instead (`transpose_step`), J_k never written out, in the same bits
+/// (with the analytic policy, without parameter gradients).
 
 #include <algorithm>
 #include <concepts>
@@ -324,6 +326,16 @@ private:
     template <class Seed>
     void backward_step(std::size_t k, const TrafficState<double>& s, Seed& seed, Eigen::VectorXd& dtheta) const {
         const bool with_parameters = options_.parameter_gradient;
+        if constexpr (transposes_in_one_pass) {
+            if (!options_.store_jacobians && !with_parameters) {
+                // J_k recomputed and applied in one vehicle loop, never stored: the bits of the
+                // path below (SingleStage::transpose_step).
+                integrator_.transpose_step(model_, road_, s, time(k), lambda_, scratch_, lead_scratch_);
+                std::swap(lambda_, scratch_);
+                seed(k, s, lambda_);
+                return;
+            }
+        }
         const StepRecord* J = nullptr;
         const ParameterJacobian<double>* P = nullptr;
         if (options_.store_jacobians) {
@@ -378,6 +390,11 @@ private:
     }
 
     static constexpr bool analytic = std::is_same_v<Policy, jacobian::Analytic>;
+    // The integrator applies its analytic J_kᵀ without forming J_k (a single-stage scheme on a
+    // chain road).
+    static constexpr bool transposes_in_one_pass =
+        analytic && requires(const Integrator& g, const Model& m, const Road& r, const TrafficState<double>& s,
+                             TrafficState<double>& out) { g.transpose_step(m, r, s, 0.0, s, out, out); };
 
     void check_size(const TrafficState<double>& g, const char* context) const {
         require_recording(context);
@@ -401,7 +418,7 @@ private:
     std::vector<ParameterJacobian<double>> parameter_jacobians_;
     // Scratch of the backward pass (mutable: gradients are const queries of the recording).
     mutable Leaders<double> leaders_;
-    mutable TrafficState<double> lambda_, scratch_, next_scratch_, objective_scratch_;
+    mutable TrafficState<double> lambda_, scratch_, next_scratch_, objective_scratch_, lead_scratch_;
     mutable StepRecord jacobian_scratch_;
     mutable ParameterJacobian<double> parameter_scratch_;
 };
