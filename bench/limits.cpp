@@ -16,7 +16,9 @@
 //   limit_chain / traad_chain_*          ∂(Σ v_T)/∂s_0 through T = 100 steps: record the states
 //                                        (and the Jacobians), then the chain of VJPs backwards;
 //                                        traad's Rollout recomputes J_k in the backward pass
-//                                        (`_recomputed`, its default) or keeps them (`_stored`,
+//                                        and applies it in the same loop (`_recomputed`, its
+//                                        default: SingleStage::transpose_step, as no parameter
+//                                        gradient is asked for) or keeps them (`_stored`,
 //                                        RolloutOptions::store_jacobians)
 //   traad_forward_rollout                the same T steps forward only (the chain's yardstick)
 //

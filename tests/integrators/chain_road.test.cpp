@@ -177,6 +177,10 @@ TEST_CASE("transpose_step refuses a cotangent of the wrong size, an aliased outp
                          doctest::Contains("w.size()"), traad::InvalidArgument);
     CHECK_THROWS_WITH_AS(euler.transpose_step(idm, ring, sc.state, 0.0, w, w, lead), doctest::Contains("lambda"),
                          traad::InvalidArgument);
+    CHECK_THROWS_AS(euler.transpose_step(idm, ring, sc.state, 0.0, w, lambda, lambda), traad::InvalidArgument);
+    auto s_copy = sc.state;
+    CHECK_THROWS_AS(euler.transpose_step(idm, ring, s_copy, 0.0, w, s_copy, lead), traad::InvalidArgument);
+    CHECK(s_copy.x == sc.state.x);
     auto bad = sc.state;
     bad.v.pop_back();
     CHECK_THROWS_AS(euler.transpose_step(idm, ring, bad, 0.0, w, lambda, lead), traad::InvalidArgument);

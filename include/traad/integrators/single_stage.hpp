@@ -283,7 +283,8 @@ public:
     /// λ = J(s)ᵀ w for the step from `s` at time t on a chain road, without forming J: the
     /// vector-Jacobian product of `advance_with_jacobian`'s J, in the same bits as its
     /// `apply_transpose`, computed in one vehicle loop (a rollout's backward pass, sim/rollout.hpp).
-    /// `lead` is scratch (each vehicle's part of its leader's λ). `lambda` must not alias `w`.
+    /// `lead` is scratch (each vehicle's part of its leader's λ). `lambda` and `lead` must be
+    /// states other than `s`, `w` and each other.
     template <class Model, ChainRoad Road>
         requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
     void transpose_step(const Model& model, const Road& road, const TrafficState<double>& s, double t,
@@ -295,7 +296,8 @@ public:
         if (w.x.size() != n || w.v.size() != n)
             detail::throw_invalid("transpose_step", "w.size()", static_cast<double>(w.x.size()),
                                   "the number of vehicles (" + std::to_string(n) + "), as many speeds");
-        if (&lambda == &w) detail::throw_invalid("transpose_step", "lambda", 0.0, "a state other than w");
+        if (&lambda == &w || &lambda == &s || &lead == &w || &lead == &s || &lead == &lambda)
+            throw InvalidArgument("transpose_step: lambda and lead must be states other than s, w and each other");
         lambda.resize(n);
         if (n == 0) return;
         lead.resize(n);
