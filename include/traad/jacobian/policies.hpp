@@ -25,6 +25,7 @@
 /// as a black box of the state, which is what a generic AD tool does.
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -207,13 +208,18 @@ public:
         leader_graph(road, in, t);
         detail::prepare(J, probe_.index);
         if constexpr (requires { integrator.advance(model, road, arrays4_.in, t, arrays4_.out); }) {
-            if (colouring_.count() <= 2) return run_arrays(arrays4_, model, road, integrator, in, t, out, J);
-            if (colouring_.count() <= 3) return run_arrays(arrays6_, model, road, integrator, in, t, out, J);
+            // A chain road's leader graph is a path or a cycle: 2 colours, 3 for an odd cycle.
+            assert(colouring_.count() <= 3);
+            if (colouring_.count() <= 2)
+                run_arrays(arrays4_, model, road, integrator, in, t, out, J);
+            else
+                run_arrays(arrays6_, model, road, integrator, in, t, out, J);
+        } else {
+            if (colouring_.count() <= 2)
+                run(buffers4_, model, road, integrator, in, t, out, J);
+            else
+                run(buffers6_, model, road, integrator, in, t, out, J);
         }
-        if (colouring_.count() <= 2)
-            run(buffers4_, model, road, integrator, in, t, out, J);
-        else
-            run(buffers6_, model, road, integrator, in, t, out, J);
     }
 
     /// The colouring used by the last call.
