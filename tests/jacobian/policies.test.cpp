@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include <cstddef>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -227,6 +228,19 @@ struct RingWithoutFrontLeader {
     }
 };
 
+// The ring's leaders with vehicle 2 on a free road: not a chain, though vehicle 0 still follows
+// vehicle N − 1 as on the ring.
+struct RingWithFreeVehicle2 {
+    traad::RingRoad ring;
+    template <class S>
+    void leaders(const TrafficState<S>& s, double t, traad::Leaders<S>& out) const {
+        ring.leaders(s, t, out);
+        out.index[2] = traad::Leaders<S>::no_leader;
+        out.spacing[2] = S(std::numeric_limits<double>::infinity());
+        out.v_lead[2] = s.v[2];
+    }
+};
+
 }  // namespace
 
 TEST_CASE("ColouredDual reused across rings and lanes: the arrays path gives the bits of the dual-state path") {
@@ -274,6 +288,20 @@ TEST_CASE("ColouredDual reused across rings and lanes: the arrays path gives the
             const double scale = traad::test::scale_of(J_analytic.to_dense());
             CHECK((J.to_dense() - J_analytic.to_dense()).cwiseAbs().maxCoeff() <= 1e-12 * scale);
         }
+    }
+    SUBCASE("after another road's leader graph with the same front leader, the ring's own") {
+        auto sc = traad::test::random_scenario(8, 23);
+        const traad::RingRoad ring{sc.ring_length};
+        StepJacobian<double> J, J_analytic;
+        TrafficState<double> next, next_analytic;
+        reused(idm, ring, euler, sc.state, 3.0, next, J);
+        reused(idm, RingWithFreeVehicle2{ring}, euler, sc.state, 3.0, next, J);
+        CHECK(J.leader[2] == traad::Leaders<double>::no_leader);
+        reused(idm, ring, euler, sc.state, 3.0, next, J);
+        traad::step(idm, ring, euler, sc.state, 3.0, next_analytic, J_analytic, traad::jacobian::Analytic{});
+        CHECK(J.leader == J_analytic.leader);
+        const double scale = traad::test::scale_of(J_analytic.to_dense());
+        CHECK((J.to_dense() - J_analytic.to_dense()).cwiseAbs().maxCoeff() <= 1e-12 * scale);
     }
     SUBCASE("in place, the next state over the one it was computed from") {
         auto sc = traad::test::random_scenario(7, 21);

@@ -255,16 +255,18 @@ private:
             const std::size_t n = in.size();
             if (n > 0) {
                 const int front = road.front_leader(in, t).index;
-                if (probe_.index.size() == n && probe_.index[0] == front && colouring_.generation() > 0) return;
+                if (chain_graph_ && probe_.index.size() == n && probe_.index[0] == front) return;
                 probe_.index.resize(n);
                 probe_.index[0] = front;
                 for (std::size_t i = 1; i < n; ++i) probe_.index[i] = static_cast<int>(i - 1);
                 colouring_.update(probe_.index);
+                chain_graph_ = true;
                 return;
             }
         }
         road.leaders(in, t, probe_);
         colouring_.update(probe_.index);
+        chain_graph_ = false;
     }
 
     // One pass of all colours (C = K/2 <= 3) on duals in structure-of-arrays form, where the
@@ -335,6 +337,7 @@ private:
     }
 
     Leaders<double> probe_;
+    bool chain_graph_ = false;  // probe_.index is a chain's graph, built by leader_graph
     LeaderColouring colouring_;
     detail::DualBuffers<4> buffers4_;
     detail::DualBuffers<6> buffers6_;
