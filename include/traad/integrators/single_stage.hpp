@@ -50,6 +50,7 @@
 #include <string_view>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
 #include "traad/autodiff/dual.hpp"
 #include "traad/autodiff/dual_arrays.hpp"
@@ -133,6 +134,33 @@ decltype(auto) with_step_kernel(const Model& model, double dt, F&& f) {
         return model.with_kernel(dt, std::forward<F>(f));
     else
         return model.with_kernel(std::forward<F>(f));
+}
+
+/// A state array as the vehicle loops read and write it: a `std::vector`'s raw pointer (through
+/// which the loop vectorises), or a `DualArrays` itself (gathered on reading, scattered by `store`).
+template <class S>
+const S* elements(const std::vector<S>& a) {
+    return a.data();
+}
+template <class S>
+S* elements(std::vector<S>& a) {
+    return a.data();
+}
+template <class T, int K>
+const DualArrays<T, K>& elements(const DualArrays<T, K>& a) {
+    return a;
+}
+template <class T, int K>
+DualArrays<T, K>& elements(DualArrays<T, K>& a) {
+    return a;
+}
+template <class S>
+void store(S* a, std::size_t i, const S& value) {
+    a[i] = value;
+}
+template <class T, int K>
+void store(DualArrays<T, K>& a, std::size_t i, const Dual<T, K>& value) {
+    a.set(i, value);
 }
 
 /// The model's own precondition on a state (a `TrafficState` or a `DualArrayState`), when it has
@@ -219,27 +247,8 @@ public:
                       "a DualArrayState carries the state's directions only: the model's parameters must be double");
         require_consistent_sizes(in, "advance: in");
         detail::check_model_state(model, in, Scheme::name);
-        const std::size_t n = in.size();
-        if (n == 0) {
-            out.resize(0);
-            return;
-        }
-        const auto front = road.front_leader(in, t);  // before `out` is written
-        out.resize(n);
         detail::with_step_kernel(model, dt_, [&](const auto kernel) TRAAD_FLATTEN {
-            // Backwards, as `each_vehicle_of_chain`: in place, every vehicle reads its leader's
-            // start state before the leader's update overwrites it.
-            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-            for (std::size_t j = 1; j < n; ++j) {
-                const std::size_t i = n - j;
-                const auto x = in.x[i], x_lead = in.x[i - 1];
-                const auto next = vehicle_step(kernel, x, in.v[i], x_lead - x, in.v[i - 1], VehicleContext{t, i});
-                out.x.set(i, next.x);
-                out.v.set(i, next.v);
-            }
-            const auto first = vehicle_step(kernel, in.x[0], in.v[0], front.spacing, front.v_lead, VehicleContext{t, 0});
-            out.x.set(0, first.x);
-            out.v.set(0, first.v);
+            each_vehicle_of_chain(*this, kernel, road, in, t, out);
         });
     }
 
@@ -394,13 +403,15 @@ private:
         }
     }
 
-    // The same on a chain road: vehicles N − 1 … 1 behind their predecessor, then vehicle 0 behind
-    // the road's `front_leader` (read first). Backwards, so that in place every vehicle reads its
-    // leader's start state before the leader's own update overwrites it; the spacing is formed
-    // as the road's `leaders` form it, so the bits are those of `each_vehicle`.
-    template <class Kernel, class Road, class S>
-    static void each_vehicle_of_chain(const SingleStage g, const Kernel kernel, const Road& road,
-                                      const TrafficState<S>& in, double t, TrafficState<S>& out) {
+    // The same on a chain road, for a `TrafficState` or a `DualArrayState`: vehicles N − 1 … 1
+    // behind their predecessor, then vehicle 0 behind the road's `front_leader` (read first).
+    // Backwards, so that in place every vehicle reads its leader's start state before the
+    // leader's own update overwrites it; the spacing is formed as the road's `leaders` form it,
+    // so the bits are those of `each_vehicle`.
+    template <class Kernel, class Road, class State>
+    static void each_vehicle_of_chain(const SingleStage g, const Kernel kernel, const Road& road, const State& in,
+                                      double t, State& out) {
+        using S = state_scalar_t<State>;
         const std::size_t n = in.size();
         if (n == 0) {
             out.resize(0);
@@ -408,20 +419,20 @@ private:
         }
         const FrontLeader<S> front = road.front_leader(in, t);  // before `out` is written
         out.resize(n);
-        const S* x = in.x.data();
-        const S* v = in.v.data();
-        S* x_out = out.x.data();
-        S* v_out = out.v.data();
+        auto&& x = detail::elements(in.x);  // auto&&: a DualArrays is referred to, not copied
+        auto&& v = detail::elements(in.v);
+        auto&& x_out = detail::elements(out.x);
+        auto&& v_out = detail::elements(out.v);
         TRAAD_NO_LOOP_CARRIED_DEPENDENCE
         for (std::size_t j = 1; j < n; ++j) {
             const std::size_t i = n - j;
-            const auto next = g.vehicle_step(kernel, x[i], v[i], S(x[i - 1] - x[i]), v[i - 1], VehicleContext{t, i});
-            x_out[i] = next.x;
-            v_out[i] = next.v;
+            const auto next = g.vehicle_step(kernel, S(x[i]), S(v[i]), S(x[i - 1] - x[i]), S(v[i - 1]), VehicleContext{t, i});
+            detail::store(x_out, i, next.x);
+            detail::store(v_out, i, next.v);
         }
-        const auto first = g.vehicle_step(kernel, x[0], v[0], front.spacing, front.v_lead, VehicleContext{t, 0});
-        x_out[0] = first.x;
-        v_out[0] = first.v;
+        const auto first = g.vehicle_step(kernel, S(x[0]), S(v[0]), front.spacing, front.v_lead, VehicleContext{t, 0});
+        detail::store(x_out, 0, first.x);
+        detail::store(v_out, 0, first.v);
     }
 
     // The map kernel's batched speeds, a block at a time, then the scheme's update: a block's
