@@ -325,14 +325,19 @@ private:
     // λ ← J_kᵀ λ (and ∂Φ/∂θ += P_kᵀ λ), then the seed of s_k.
     template <class Seed>
     void backward_step(std::size_t k, const TrafficState<double>& s, Seed& seed, Eigen::VectorXd& dtheta) const {
+        transpose_into_scratch(k, s, dtheta);
+        std::swap(lambda_, scratch_);
+        seed(k, s, lambda_);
+    }
+
+    // scratch_ = J_kᵀ λ, and ∂Φ/∂θ += P_kᵀ λ with parameter gradients.
+    void transpose_into_scratch(std::size_t k, const TrafficState<double>& s, Eigen::VectorXd& dtheta) const {
         const bool with_parameters = options_.parameter_gradient;
         if constexpr (transposes_in_one_pass) {
             if (!options_.store_jacobians && !with_parameters) {
                 // J_k recomputed and applied in one vehicle loop, never stored: the bits of the
                 // path below (SingleStage::transpose_step).
                 integrator_.transpose_step(model_, road_, s, time(k), lambda_, scratch_, lead_scratch_);
-                std::swap(lambda_, scratch_);
-                seed(k, s, lambda_);
                 return;
             }
         }
@@ -353,8 +358,6 @@ private:
             dtheta += (lx * P->dx + lv * P->dv).transpose();
         }
         J->apply_transpose(lambda_, scratch_);
-        std::swap(lambda_, scratch_);
-        seed(k, s, lambda_);
     }
 
     // With checkpoints: s_first … s_{last−1} of the segment starting at checkpoint `first` into
