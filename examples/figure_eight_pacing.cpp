@@ -115,9 +115,9 @@ int main(int argc, char** argv) {
     print("IDM only", 0, 0, run(baseline, episodes, 0.0, 0.0));
     const std::vector<double> paces = smoke ? std::vector<double>{7.0} : std::vector<double>{4, 5, 6, 7, 8, 9};
     for (double u : paces) print("pace U = %.0f m/s", u, 0, run(env, episodes, 0.0, u));
-    const std::vector<double> gathers = smoke ? std::vector<double>{10} : std::vector<double>{10, 30, 60, 90};
+    const std::vector<double> gathers = smoke ? std::vector<double>{10} : std::vector<double>{10, 15, 20, 30, 60, 90};
     for (double t : gathers)
-        for (double u : {6.0, 7.0}) print("gather %.0f s, then U = %.0f", t, u, run(env, episodes, t, u));
+        for (double u : {6.0, 7.0, 7.5}) print("gather %.0f s, then U = %.1f", t, u, run(env, episodes, t, u));
 
     const std::size_t steps = smoke ? 250 : 1500;
     for (double v0 : {7.0, 7.5}) zipper(scenario.env.idm, v0, steps);

@@ -44,3 +44,13 @@ foreach(_case IN LISTS _cases)
     set_tests_properties(sumo_${_name} PROPERTIES ENVIRONMENT "${TRAAD_SANITIZE_TEST_ENV}")
   endif()
 endforeach()
+
+# examples/figure_eight_sumo.py (FLOW's figureeight0 rebuilt in SUMO, docs/reproduction.md) runs
+# its controllers for 300 steps and fails if IDM-only traffic collides or stands still.
+if(Python3_Interpreter_FOUND)
+  add_test(NAME sumo_figure_eight_study
+    COMMAND "${Python3_EXECUTABLE}" "${PROJECT_SOURCE_DIR}/examples/figure_eight_sumo.py" --smoke --jobs 1)
+  set_tests_properties(sumo_figure_eight_study PROPERTIES LABELS sumo SKIP_RETURN_CODE 77 TIMEOUT 300)
+else()
+  traad_add_python_skip(sumo_figure_eight_study "the SUMO figure-eight study" LABELS sumo)
+endif()
