@@ -119,6 +119,18 @@ int main(int argc, char** argv) {
     for (double t : gathers)
         for (double u : {6.0, 7.0, 7.5}) print("gather %.0f s, then U = %.1f", t, u, run(env, episodes, t, u));
 
+    // FLOW's own start (FigureEightStart::flow): the controlled vehicle 63.6 m before the
+    // crossing, where standing does not hold up the other branch.
+    traad::FigureEightScenario<traad::FigureEight> flow_start = scenario, flow_idm_only = idm_only;
+    flow_start.start = flow_idm_only.start = traad::FigureEightStart::flow;
+    Env flow_baseline{flow_idm_only}, flow_env{flow_start};
+    std::printf("FLOW's start:\n");
+    print("IDM only", 0, 0, run(flow_baseline, episodes, 0.0, 0.0));
+    for (double u : paces) print("pace U = %.0f m/s", u, 0, run(flow_env, episodes, 0.0, u));
+    const std::vector<double> flow_gathers = smoke ? std::vector<double>{10} : std::vector<double>{10, 14, 16, 18, 20, 30};
+    for (double t : flow_gathers)
+        for (double u : {6.5, 7.0, 7.5}) print("gather %.0f s, then U = %.1f", t, u, run(flow_env, episodes, t, u));
+
     const std::size_t steps = smoke ? 250 : 1500;
     for (double v0 : {7.0, 7.5}) zipper(scenario.env.idm, v0, steps);
     return 0;

@@ -8,7 +8,7 @@
 //                   [--gamma G] [--lambda L] [--preset flow] [--envs B] [--threads P] [--rollout T]
 //                   [--hidden 32,32,32] [--epochs E] [--minibatch M] [--lr X] [--entropy C]
 //                   [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed] [--scale-rewards]
-//                   [--checkpoint-every K] [--resume] [--patience K]
+//                   [--checkpoint-every K] [--resume] [--patience K] [--start half_spacing|flow]
 //
 // --envs B steps B environments in lockstep (VectorEnv) on --threads P threads, --rollout T steps
 // each per iteration (T·B samples); --preset flow is FLOW's example trainers' setting: 20 rollouts
@@ -22,6 +22,9 @@
 // whole episodes, as the preset's) with the curve and the best policy so far every K iterations;
 // --resume continues a stopped run from it exactly; --patience K stops after K evaluations
 // without a better selection return.
+// --start flow starts each figure-eight episode as FLOW does (FigureEightStart::flow: the vehicles
+// L/N apart from the foot of straight A, the controlled vehicle 63.6 m before the crossing);
+// the default is half a spacing off the crossing (FigureEightStart::half_spacing).
 // --safe-speed adds FLOW's safety layer (the command capped so that the controlled vehicle
 // stays at or below the safe speed behind its leader), with or without the gate.
 //
@@ -95,6 +98,7 @@ struct Options {
     std::size_t patience = 0;          // stop after this many evaluations without a better one (0: never)
     bool scale_rewards = false;  // rewards divided by the std of the discounted return (normalisation.hpp)
     bool safe_speed = false;  // FLOW's safety layer: the command capped at the safe speed behind the leader
+    std::string start = "half_spacing";  // the figure-eight's start: half_spacing | flow
 };
 
 std::vector<std::size_t> parse_widths(const std::string& text) {
@@ -115,7 +119,7 @@ std::vector<std::size_t> parse_widths(const std::string& text) {
               << "                       [--log-std S] [--preset flow] [--envs B] [--threads P] [--rollout T]\n"
               << "                       [--hidden W1,W2,..] [--epochs E] [--minibatch M] [--lr X] [--entropy C]\n"
               << "                       [--eval-every K] [--eval-episodes N] [--uphill] [--safe-speed] [--scale-rewards]\n"
-              << "                       [--checkpoint-every K] [--resume] [--patience K]\n"
+              << "                       [--checkpoint-every K] [--resume] [--patience K] [--start half_spacing|flow]\n"
               << "                       [--reward flow|desired|desired_eq|combined|no_velocity|no_fuel|no_jerk] [--target V] [--quiet] [--smoke]\n";
     std::exit(2);
 }
@@ -167,6 +171,7 @@ Options parse(int argc, char** argv) {
             else if (arg == "--eval-episodes") o.eval_episodes = std::stoull(value());
             else if (arg == "--uphill") o.uphill = true;
             else if (arg == "--safe-speed") o.safe_speed = true;
+            else if (arg == "--start") o.start = value();
             else if (arg == "--scale-rewards") o.scale_rewards = true;
             else if (arg == "--checkpoint-every") o.checkpoint_every = std::stoull(value());
             else if (arg == "--resume") o.resume = true;
@@ -178,6 +183,8 @@ Options parse(int argc, char** argv) {
     }
     if (o.env != "figure_eight" && o.env != "ring") usage("--env must be figure_eight or ring");
     if (o.algo != "ppo" && o.algo != "trpo") usage("--algo must be ppo or trpo");
+    if (o.start != "half_spacing" && o.start != "flow") usage("--start must be half_spacing or flow");
+    if (o.start == "flow" && o.env != "figure_eight") usage("--start flow needs --env figure_eight");
     if (!(o.delta >= 0.0)) usage("--delta must be >= 0");
     if (o.reward != "flow" && o.reward != "desired" && o.reward != "desired_eq" && o.reward != "combined" && o.reward != "no_velocity" && o.reward != "no_fuel" &&
         o.reward != "no_jerk")
@@ -206,7 +213,8 @@ Scenario configure(Scenario sc, std::size_t horizon, double gate, bool safe_spee
 
 template <class Env, class Learner>
 int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& baseline_env) {
-    const std::string stem = o.env + (o.reward == "flow" ? "" : "_" + o.reward) + "_" + o.algo + "_d" +
+    const std::string stem = o.env + (o.start == "flow" ? "_flow_start" : "") + (o.reward == "flow" ? "" : "_" + o.reward) +
+                             "_" + o.algo + "_d" +
                              std::to_string(o.delta).substr(0, 4) + (o.uphill ? "_up" : "") + "_s" + std::to_string(o.seed);
     const std::string label = o.algo + (o.delta > 0.0 ? " diff d=" + std::to_string(o.delta).substr(0, 4) : "") +
                               (o.uphill ? " uphill" : "") + " seed " + std::to_string(o.seed);
@@ -386,7 +394,8 @@ int main(int argc, char** argv) {
     const Options o = parse(argc, argv);
     const std::size_t horizon = o.smoke ? 200 : 0;
     using Road = traad::FigureEight;
-    const traad::FigureEightScenario<Road> eight{Road{}};
+    traad::FigureEightScenario<Road> eight{Road{}};
+    if (o.start == "flow") eight.start = traad::FigureEightStart::flow;
     if (o.reward == "flow") {
         if (o.env == "ring") return run<traad::RingEnv<>>(o, traad::RingScenario{}, horizon, traad::WaveAttenuationReward{});
         return run<traad::FigureEightEnv<Road>>(o, eight, horizon, traad::DesiredVelocity{});

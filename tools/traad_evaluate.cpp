@@ -3,7 +3,7 @@
 //
 //   traad-evaluate --env ring|figure_eight (--policy FILE | --follower-stopper U)
 //                  [--name NAME] [--episodes K] [--seed S] [--gate T] [--safe-speed]
-//                  [--horizon H] [--threads N] [--json FILE]
+//                  [--horizon H] [--threads N] [--json FILE] [--start half_spacing|flow]
 //
 // The controller is a traad policy file (rl/policy_file.hpp, driven by its mean action through
 // PolicyController) or the FollowerStopper of Stern et al. 2018 with desired speed U m/s
@@ -12,12 +12,15 @@
 // The baseline runs the same environment from the same seeds with the IDM expert driving the
 // controlled vehicle (gating threshold +inf), as examples/figure_eight_rl.cpp's baseline does.
 // `--gate T` turns on the paper's gating (threshold T m/s²), `--safe-speed` FLOW's safe-speed
-// layer; `--horizon H` replaces the environment's horizon (ring 3000, figure-eight 1500 steps).
+// layer; `--horizon H` replaces the environment's horizon (ring 3000, figure-eight 1500 steps);
+// `--start flow` starts the figure-eight's episodes as FLOW does (FigureEightStart::flow; the
+// default is half a spacing off the crossing).
 //
 // The JSON object (env/episode_metrics.hpp's metrics, each the mean over the K episodes):
 //
 //   env, policy (its name), policy_file (or null), safety ("none", "gate", "safe_speed",
-//   "gate+safe_speed"), gate (T, or null), horizon, episodes, seeds,
+//   "gate+safe_speed"), gate (T, or null), horizon, start (the figure-eight's start, or null on
+//   the ring), episodes, seeds,
 //   mean_speed, mean_speed_idm                     m/s
 //   speed_std, speed_std_idm                       m/s (all vehicle-steps of an episode pooled)
 //   speed_std_reduction = 1 − speed_std / speed_std_idm      (positive = better)
@@ -69,7 +72,7 @@ namespace {
 constexpr const char* kUsage =
     "usage: traad-evaluate --env ring|figure_eight (--policy FILE | --follower-stopper U)\n"
     "                      [--name NAME] [--episodes K] [--seed S] [--gate T] [--safe-speed]\n"
-    "                      [--horizon H] [--threads N] [--json FILE]\n";
+    "                      [--horizon H] [--threads N] [--json FILE] [--start half_spacing|flow]\n";
 
 /// A bad command line (exit status 2).
 struct UsageError : std::runtime_error {
@@ -93,6 +96,7 @@ struct Options {
     std::optional<std::size_t> horizon;    // steps (default: the environment's)
     std::size_t threads = 1;
     std::optional<std::string> json;       // --json FILE
+    std::optional<std::string> start;      // --start half_spacing|flow (figure-eight only)
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -158,6 +162,11 @@ Options parse(int argc, char** argv) {
             o.horizon = static_cast<std::size_t>(parse_integer(flag, value(), 1, "a whole number of steps >= 1"));
         } else if (flag == "--threads") {
             o.threads = static_cast<std::size_t>(parse_integer(flag, value(), 1, "a whole number of threads >= 1"));
+        } else if (flag == "--start") {
+            const std::string_view v = value();
+            if (v != "half_spacing" && v != "flow")
+                throw UsageError("--start '" + std::string(v) + "': expected half_spacing or flow");
+            o.start = std::string(v);
         } else if (flag == "--json") {
             o.json = std::string(value());
             if (o.json->empty()) throw UsageError("--json: expected a file name");
@@ -166,6 +175,7 @@ Options parse(int argc, char** argv) {
         }
     }
     if (!seen_env) throw UsageError("--env is required (ring or figure_eight)");
+    if (o.start && o.env != "figure_eight") throw UsageError("--start: only the figure-eight has a choice of start");
     if (o.policy.has_value() == o.follower_stopper.has_value())
         throw UsageError("give exactly one controller: --policy FILE or --follower-stopper U");
     if (o.name.empty()) {
@@ -347,6 +357,7 @@ std::string to_json(const Options& o, std::size_t horizon, const std::vector<std
     field("safety", json_string(safety));
     field("gate", o.gate ? json_number(*o.gate) : "null");
     field("horizon", std::to_string(horizon));
+    field("start", o.env == "figure_eight" ? json_string(o.start.value_or("half_spacing")) : "null");
     field("episodes", std::to_string(seeds.size()));
     field("seeds", "[" + seed_list + "]");
     field("mean_speed", json_number(c.mean_speed));
@@ -426,7 +437,9 @@ int main(int argc, char** argv) {
             text = run_tool<traad::RingEnv<>>(o, traad::RingScenario{});
         } else {
             using Road = traad::FigureEight;
-            text = run_tool<traad::FigureEightEnv<Road>>(o, traad::FigureEightScenario<Road>{Road{}});
+            traad::FigureEightScenario<Road> eight{Road{}};
+            if (o.start == "flow") eight.start = traad::FigureEightStart::flow;
+            text = run_tool<traad::FigureEightEnv<Road>>(o, eight);
         }
         std::fputs(text.c_str(), stdout);
     } catch (const UsageError& e) {

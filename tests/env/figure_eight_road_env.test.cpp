@@ -9,6 +9,7 @@
 
 #include <traad/env/figure_eight_env.hpp>
 #include <traad/road/figure_eight.hpp>
+#include <traad/road/ring_road.hpp>
 
 #include "support/env_checks.hpp"
 
@@ -47,6 +48,29 @@ TEST_CASE("FigureEightEnv<FigureEight> has FLOW's defaults and resets half a spa
         CHECK(r.observation[14 + i] == doctest::Approx((13.0 - static_cast<double>(i) + 0.5) / 14.0));
     }
     CHECK_FALSE(r.info.collision);
+}
+
+TEST_CASE("FigureEightEnv<FigureEight> with FLOW's start resets to FigureEight::flow_start; a ring cannot") {
+    traad::FigureEightScenario<Road> sc{Road{}};
+    sc.start = traad::FigureEightStart::flow;
+    RoadEnv env{sc};
+    env.reset(3);
+    const auto expected = sc.road.flow_start(14, 0.0);
+    for (std::size_t i = 0; i < 14; ++i) {
+        CHECK(env.state().x[i] == expected.x[i]);
+        CHECK(env.state().v[i] == 0.0);
+    }
+    // Not the default start: the controlled vehicle stands 63.6 m before the crossing, not 14.9 m.
+    RoadEnv half = make_road_env();
+    half.reset(3);
+    CHECK(sc.road.conflict(env.state().x[0]).u > 60.0);
+    CHECK(sc.road.conflict(half.state().x[0]).u < 15.0);
+    for (std::size_t k = 0; k < 300; ++k) REQUIRE_FALSE(env.step(0.0).info.collision);
+
+    traad::FigureEightScenario<traad::RingRoad> ring{traad::RingRoad{417.94}};
+    ring.start = traad::FigureEightStart::flow;
+    CHECK_THROWS_WITH_AS(ring.validate(), doctest::Contains("flow_start"), traad::InvalidArgument);
+    CHECK_THROWS_AS(traad::FigureEightEnv<traad::RingRoad>{ring}, traad::InvalidArgument);
 }
 
 TEST_CASE("FigureEightEnv<FigureEight>: 400 zero-action steps, no collision, finite gradients, dr/da = FD") {

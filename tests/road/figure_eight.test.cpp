@@ -224,6 +224,36 @@ TEST_CASE("FigureEight: validation and settings") {
     CHECK_NOTHROW(FigureEight{bad});
 }
 
+TEST_CASE("FigureEight: FLOW's start — L/N apart from the foot of straight A, vehicle 0 placed last") {
+    const FigureEight road;
+    const double length = road.length(), foot = road.radius() + 0.5 * road.crossing_length();  // the arm h
+    const auto s = road.flow_start(14, 2.0);
+    REQUIRE(s.size() == 14);
+    for (std::size_t i = 1; i < 14; ++i) CHECK(s.x[i - 1] - s.x[i] == doctest::Approx(length / 14.0));
+    for (const double v : s.v) CHECK(v == 2.0);
+    // Vehicle 13 (FLOW's first id) stands at the foot of straight A: h before the crossing on A.
+    const auto c13 = road.conflict(s.x[13]);
+    CHECK(c13.branch == 0);
+    CHECK(c13.u == doctest::Approx(foot));
+    // Vehicle 0 (FLOW's last id, the controlled vehicle) is 13 spacings on, outside the approach zone.
+    const auto c0 = road.conflict(s.x[0]);
+    CHECK(c0.u > road.approach_distance());
+    CHECK(c0.u == doctest::Approx(foot + length / 14.0));
+    CHECK_NOTHROW(road.validate(s, 5.0));
+    // Vehicles 12 and 5 are level, 3.9 m before the crossing on the two branches: the lower
+    // index goes first, the other waits at the stop line.
+    const auto c12 = road.conflict(s.x[12]), c5 = road.conflict(s.x[5]);
+    CHECK(c12.branch != c5.branch);
+    CHECK(c12.u == doctest::Approx(c5.u));
+    traad::Leaders<double> leaders;
+    std::vector<FigureEightLeader> kinds;
+    road.leaders(s, 0.0, leaders, &kinds);
+    CHECK(kinds[12] == FigureEightLeader::stop_line);
+    CHECK(kinds[5] == FigureEightLeader::loop);
+    CHECK_THROWS_AS(road.flow_start(0, 0.0), traad::InvalidArgument);
+    CHECK_THROWS_WITH_AS(road.flow_start(3, -1.0), doctest::Contains("speed"), traad::InvalidArgument);
+}
+
 TEST_CASE("FigureEight: 14 IDM vehicles, 1500 explicit-Euler steps of 0.1 s — no collision, the crossing binds") {
     const FigureEight road;
     const traad::Idm<> idm{};

@@ -1,7 +1,8 @@
 # CTest runs traad-evaluate (tools/traad_evaluate.cpp) through check_evaluate.py (label traad_evaluate):
 #   traad_evaluate_ring    the FollowerStopper on short ring episodes, and ring_linear.policy.txt:
 #                          valid JSON (python3 -m json.tool), every key, finite values, consistent
-#                          reductions, the derived seeds, the --json file, the same output on 2 threads
+#                          reductions, the derived seeds, the --json file, the same output on 2 threads,
+#                          the figure-eight's two starts
 #   traad_evaluate_errors  bad flags, values and policy files (bad/): exit status 2 and a message
 #                          naming the flag or the file (the cases are listed in check_evaluate.py)
 # Without python3 both are registered as skipped (traad_add_python_skip, tests/CMakeLists.txt).

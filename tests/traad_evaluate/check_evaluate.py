@@ -20,7 +20,7 @@ import subprocess
 import sys
 
 KEYS = [
-    "env", "policy", "policy_file", "safety", "gate", "horizon", "episodes", "seeds",
+    "env", "policy", "policy_file", "safety", "gate", "horizon", "start", "episodes", "seeds",
     "mean_speed", "mean_speed_idm", "speed_std", "speed_std_idm", "speed_std_reduction",
     "fuel_per_km", "fuel_per_km_idm", "fuel_reduction",
     "last_50s_mean_speed", "last_50s_mean_speed_idm", "collisions", "collisions_idm",
@@ -88,8 +88,8 @@ def good(exe, out_dir, policy):
     d = check_summary(p.stdout, 3, 12345)
     if d["env"] != "ring" or d["policy"] != "follower_stopper_U3" or d["policy_file"] is not None:
         fail(f"env/policy/policy_file = {d['env']!r}/{d['policy']!r}/{d['policy_file']!r}")
-    if d["safety"] != "none" or d["gate"] is not None or d["horizon"] != 600:
-        fail(f"safety/gate/horizon = {d['safety']!r}/{d['gate']!r}/{d['horizon']!r}")
+    if d["safety"] != "none" or d["gate"] is not None or d["horizon"] != 600 or d["start"] is not None:
+        fail(f"safety/gate/horizon/start = {d['safety']!r}/{d['gate']!r}/{d['horizon']!r}/{d['start']!r}")
     with open(json_path) as f:
         if f.read() != p.stdout:
             fail(f"{json_path} differs from the standard output")
@@ -97,6 +97,20 @@ def good(exe, out_dir, policy):
     if p2.returncode != 0 or p2.stdout != p.stdout:
         fail(f"--threads 2 gives another output (status {p2.returncode}):\n{p2.stdout}\nvs\n{p.stdout}")
     print(p.stdout)
+
+    # The figure-eight's start: half a spacing off the crossing by default, FLOW's with --start flow;
+    # the two runs differ (the vehicles start elsewhere).
+    eight = {}
+    for start in ("half_spacing", "flow"):
+        extra = [] if start == "half_spacing" else ["--start", "flow"]
+        p = run(exe, ["--env", "figure_eight", "--follower-stopper", "7", "--horizon", "300", "--episodes", "1"] + extra)
+        if p.returncode != 0:
+            fail(f"--env figure_eight {' '.join(extra)}: exit status {p.returncode}\nstderr: {p.stderr}")
+        eight[start] = check_summary(p.stdout, 1, 1000000000)
+        if eight[start]["start"] != start:
+            fail(f"start = {eight[start]['start']!r}, expected {start!r}")
+    if eight["flow"]["mean_speed"] == eight["half_spacing"]["mean_speed"]:
+        fail("--start flow gives the same mean speed as the default start")
 
     p = run(exe, ["--env", "ring", "--policy", policy, "--gate", "0", "--horizon", "300", "--episodes", "2"])
     if p.returncode != 0:
@@ -124,6 +138,9 @@ BAD_CASES = [
      r"--horizon '2.5': expected a whole number of steps >= 1"),
     ("gate_not_a_number", "--env ring --follower-stopper 3 --gate soft", 2, r"--gate 'soft': expected a finite threshold"),
     ("missing_value", "--env ring --follower-stopper", 2, r"--follower-stopper needs a value"),
+    ("unknown_start", "--env figure_eight --follower-stopper 3 --start zipper", 2,
+     r"--start 'zipper': expected half_spacing or flow"),
+    ("start_on_ring", "--env ring --follower-stopper 3 --start flow", 2, r"--start: only the figure-eight"),
     ("missing_policy", "--env ring --policy {bad}/no_such.policy.txt", 2, r"no_such\.policy\.txt: cannot open"),
     ("policy_parameters", "--env ring --policy {bad}/short_parameters.policy.txt", 2,
      r"short_parameters\.policy\.txt: .*line 3: the parameter count 4"),

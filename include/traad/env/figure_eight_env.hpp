@@ -7,7 +7,9 @@
 ///               ℓ ≈ 417 m); at the crossing the road supplies a virtual leader
 ///     reset     N = 14 vehicles (13 humans, vehicle 0 controlled) evenly spaced, x_i = (N − 1 − i) ℓ / N,
 ///               standing; a road with `evenly_spaced(N, speed)` (`FigureEight`: half a spacing
-///               off the crossing, x_i = (N − 1 − i + ½) ℓ / N) places them itself
+///               off the crossing, x_i = (N − 1 − i + ½) ℓ / N) places them itself; with
+///               `start = FigureEightStart::flow`, FLOW's own start (`FigureEight::flow_start`:
+///               ℓ/N apart from the foot of straight A, the controlled vehicle placed last)
 ///     episode   1500 steps of 0.1 s, no warm-up; action in [−3, 3] m/s²; human noise σ = 0.2 m/s²
 ///     observe   o = [v_0 / 30, …, v_{N−1} / 30, x̂_0 / ℓ, …, x̂_{N−1} / ℓ]  (2N = 28 values;
 ///               x̂ = x − ℓ ⌊x / ℓ⌋, the position along the loop, ∂x̂/∂x = 1)
@@ -38,6 +40,12 @@
 
 namespace traad {
 
+/// Where a figure-eight episode starts (file comment, "reset").
+enum class FigureEightStart {
+    half_spacing,  ///< evenly spaced, half a spacing off the crossing (`evenly_spaced`)
+    flow           ///< FLOW's uniform start from the foot of straight A (`FigureEight::flow_start`)
+};
+
 /// The figure-eight scenario over a closed-loop road of fixed geometry (file comment).
 template <class RoadType>
 struct FigureEightScenario {
@@ -46,6 +54,7 @@ struct FigureEightScenario {
     Road road;                          ///< the loop (the same for every episode)
     EnvSettings env = flow_settings();  ///< vehicles, time step, horizon, bounds, noise, IDM, gating
     double speed_scale = 30.0;          ///< the observation's speed scale: FLOW's speed limit, m/s
+    FigureEightStart start = FigureEightStart::half_spacing;  ///< the vehicles' places at reset
 
     /// FLOW's figure-eight settings: 14 vehicles, vehicle 0 controlled, dt = 0.1 s, no warm-up,
     /// horizon 1500, action in [−3, 3] m/s², noise 0.2 m/s².
@@ -63,12 +72,16 @@ struct FigureEightScenario {
 
     const EnvSettings& settings() const noexcept { return env; }
 
-    /// Throws InvalidArgument unless the settings are valid, the speed scale is > 0 and the N
-    /// vehicles fit the loop with positive gaps.
+    /// Throws InvalidArgument unless the settings are valid, the speed scale is > 0, the N
+    /// vehicles fit the loop with positive gaps and, for FLOW's start, the road has `flow_start`.
     void validate() const {
         constexpr const char* ctx = "FigureEightScenario";
         traad::validate(env, ctx);
         detail::require_positive(ctx, "speed_scale", speed_scale);
+        if (start == FigureEightStart::flow && !has_flow_start)
+            throw InvalidArgument(std::string(ctx) +
+                                  ": start = FigureEightStart::flow, expected FigureEightStart::half_spacing "
+                                  "(this road has no flow_start; FigureEight has)");
         const double gap = road.length() / static_cast<double>(env.vehicles) - env.idm.length;
         if (!(gap > 0.0))
             detail::throw_invalid(ctx, "initial gap (road.length() / vehicles - length)", gap,
@@ -77,11 +90,18 @@ struct FigureEightScenario {
 
     Road make_road(EnvRandom&) const { return road; }
 
+    /// Whether the road can place FLOW's start (`FigureEight::flow_start`).
+    static constexpr bool has_flow_start = requires(const Road& r, std::size_t n) {
+        { r.flow_start(n, 0.0) } -> std::convertible_to<TrafficState<double>>;
+    };
+
     /// N vehicles evenly spaced around the loop, standing. A road with a crossing places them
     /// itself (`r.evenly_spaced(N, 0)`; `FigureEight` puts them half a spacing off the
     /// crossing, since x_i = (N − 1 − i) ℓ / N with N even would put two vehicles inside it).
     TrafficState<double> initial_state(const Road& r, EnvRandom&) const {
         const std::size_t n = env.vehicles;
+        if constexpr (has_flow_start)
+            if (start == FigureEightStart::flow) return r.flow_start(n, 0.0);
         if constexpr (requires { { r.evenly_spaced(n, 0.0) } -> std::convertible_to<TrafficState<double>>; })
             return r.evenly_spaced(n, 0.0);
         TrafficState<double> s(n);

@@ -280,6 +280,24 @@ public:
         return s;
     }
 
+    /// N vehicles at one speed (m/s) as FLOW's uniform start places them: L/N apart from the
+    /// foot of straight A (FLOW's "bottom" edge, h before the crossing) in FLOW's order of ids,
+    /// so that vehicle N − 1 stands at the foot and vehicle 0 (FLOW's last id, its controlled
+    /// vehicle) N − 1 spacings further on: x_i = (N − 1 − i) L / N − h. With the defaults and
+    /// N = 14 vehicle 0 stands 63.6 m before the crossing and vehicles 12 and 5 level at 3.9 m
+    /// from it (the higher index waits at the stop line). Other N may put two vehicles inside
+    /// the crossing; `validate` reports it.
+    TrafficState<double> flow_start(std::size_t n, double speed) const {
+        if (n == 0) detail::throw_invalid("FigureEight::flow_start", "n", 0.0, "at least 1 vehicle");
+        detail::require_non_negative("FigureEight::flow_start", "speed", speed);
+        TrafficState<double> s(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            s.x[i] = static_cast<double>(n - 1 - i) * length_ / static_cast<double>(n) - h_;
+            s.v[i] = speed;
+        }
+        return s;
+    }
+
     /// Conflict coordinate u (m) of an unwrapped position x (m) and its crossing index k
     /// (crossing at k L/2); see the file comment.
     struct Conflict {
