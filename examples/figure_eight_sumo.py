@@ -1,14 +1,16 @@
 #!/usr/bin/python3
-"""FLOW's figureeight0 rebuilt in SUMO and driven the way FLOW drives it, to see whether SUMO's
-junction lets one controlled vehicle reach FLOW's pass bar (0.95 x 7.3 = 6.9 m/s fleet mean over
-the episode) where traad's crossing rule does not (docs/reproduction.md, the pacing study).
+"""FLOW's figureeight0 rebuilt in SUMO and driven the way FLOW drives it, with the hand controllers
+of examples/figure_eight_pacing.cpp: how fast one controlled vehicle can make the fleet go in SUMO
+against FLOW's pass bar (0.95 x 7.3 = 6.9 m/s fleet mean over the episode), beside the same
+controllers in traad (docs/reproduction.md, "The figure-eight solved").
 
 The scenario, as flow/networks/figure_eight.py and flow/benchmarks/figureeight0.py define it:
 - nodes centre (junction radius (2.9 + 3.3)/2 m), right, top, left, bottom at r = 30 m, all of
   type "priority"; the straight bottom -> centre -> top has priority 78, right -> centre -> left 46
   (the vertical straight has the right of way); two 3/4-circle arcs; one lane, 30 m/s; netconvert
   with internal links and no turnarounds;
-- 14 vehicles spaced evenly along the loop, at rest; the last one is the controlled vehicle;
+- 14 vehicles spaced evenly along the loop from the start of the "bottom" edge, at rest, the
+  controlled vehicle last (FLOW's uniform start; traad's FigureEightStart::flow);
 - vehicle types: SUMO's IDM, length 5, minGap 2.5, accel 2.6, decel 1.5 (humans) / 7.5
   (controlled), tau 1, speed mode 1 ("obey safe speed": SUMO only caps the speed at the safe
   speed behind the leader);
