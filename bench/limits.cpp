@@ -10,9 +10,10 @@
 //   limit_forward / traad_forward        the step
 //   limit_jacobian / traad_jacobian      the step and its compact Jacobian: the four speed-row
 //                                        entries per vehicle (the position rows [1, dt | 0 0] are
-//                                        uniform), jacobian::Analytic for traad; the reference
-//                                        leaves out the speed clip's selects (no v' <= 0 here),
-//                                        which traad's step must keep
+//                                        uniform), jacobian::Analytic for traad; both keep the
+//                                        speed clip v' = max(0, ·) and select its rows' entries
+//                                        (0 where clipped, never 0 · ∞), though no vehicle is at
+//                                        the clip in this state
 //   limit_chain / traad_chain_*          ∂(Σ v_T)/∂s_0 through T = 100 steps: record the states
 //                                        (and the Jacobians), then the chain of VJPs backwards;
 //                                        traad's Rollout recomputes J_k in the backward pass
@@ -94,7 +95,8 @@ void reference_step(const Idm4 m, std::size_t n, const double* __restrict x, con
     }
 }
 
-// The step and its speed rows: ∂v'_i/∂(x_i, v_i, x_{i−1}, v_{i−1}) (no clip in this state).
+// The step and its speed rows: ∂v'_i/∂(x_i, v_i, x_{i−1}, v_{i−1}), each selected to 0 where the
+// speed is clipped (v_i + a dt <= 0), as traad's ExplicitEuler::blocks does.
 struct CompactJacobian {
     std::vector<double> vx, vv, lvx, lvv;
     void resize(std::size_t n) {
@@ -110,10 +112,12 @@ void reference_jacobian(const Idm4 m, std::size_t n, const double* __restrict x,
     double* __restrict jlvv = J.lvv.data();
     {
         const double r = v[0] * m.inv_v0;
+        const double v_new = v[0] + m.a * (1.0 - (r * r * r) * r) * kDt;
+        const bool live = !(v_new <= 0.0);
         xo[0] = x[0] + v[0] * kDt;
-        vo[0] = v[0] + m.a * (1.0 - (r * r * r) * r) * kDt;
+        vo[0] = live ? v_new : 0.0;
         jvx[0] = 0.0;
-        jvv[0] = 1.0 - kDt * m.a * 4.0 * (r * r * r) * m.inv_v0;
+        jvv[0] = live ? 1.0 - kDt * m.a * 4.0 * (r * r * r) * m.inv_v0 : 0.0;
         jlvx[0] = jlvv[0] = 0.0;
     }
     for (std::size_t i = 1; i < n; ++i) {
@@ -123,12 +127,14 @@ void reference_jacobian(const Idm4 m, std::size_t n, const double* __restrict x,
         const double q = (m.s0 + vi * m.time_headway + vi * (vi - vl) * m.c) * inv_gap;
         const double k = 2.0 * m.a * q * inv_gap;  // −∂a/∂s* · 1/s, ∂a/∂s = k q
         const double acc = m.a * (1.0 - r3 * r - q * q);
+        const double v_new = vi + acc * kDt;
+        const bool live = !(v_new <= 0.0);
         xo[i] = x[i] + vi * kDt;
-        vo[i] = vi + acc * kDt;
-        jvx[i] = -kDt * k * q;
-        jvv[i] = 1.0 + kDt * (-m.a * 4.0 * r3 * m.inv_v0 - k * (m.time_headway + (2.0 * vi - vl) * m.c));
-        jlvx[i] = kDt * k * q;
-        jlvv[i] = kDt * k * vi * m.c;
+        vo[i] = live ? v_new : 0.0;
+        jvx[i] = live ? -kDt * k * q : 0.0;
+        jvv[i] = live ? 1.0 + kDt * (-m.a * 4.0 * r3 * m.inv_v0 - k * (m.time_headway + (2.0 * vi - vl) * m.c)) : 0.0;
+        jlvx[i] = live ? kDt * k * q : 0.0;
+        jlvv[i] = live ? kDt * k * vi * m.c : 0.0;
     }
 }
 

@@ -529,9 +529,10 @@ def limits_section(path: pathlib.Path) -> list[str]:
             r[b["run_name"]] = min(r.get(b["run_name"], t), t)
     out = ["## Limits: traad against hand-written loops of the same work (`bench/limits.cpp`)", "",
            "One explicit-Euler IDM step of N vehicles on an open lane (FLOW's highway IDM, vehicles 20 ± 0.5 m",
-           "apart at 10–20 m/s, no clip), and the gradient of Σ v_T through T = 100 steps, each timed in",
-           "traad and in a plain structure-of-arrays loop of bench/limits.cpp (which checks itself against",
-           "traad at start-up). Goals of issue 17 in the last column.", "",
+           "apart at 10–20 m/s, none at the speed clip), and the gradient of Σ v_T through T = 100 steps, each",
+           "timed in traad and in a plain structure-of-arrays loop of bench/limits.cpp (which checks itself",
+           "against traad at start-up). Both keep the clip v' = max(0, ·) and select the clipped rows' entries",
+           "to 0, as the peers' compact loop does. Goals of issue 17 in the last column.", "",
            "| work | N | hand-written | traad | traad / hand-written | goal |", "|---|---|---|---|---|---|"]
     pairs = [("forward step", "limit_forward", "traad_forward", {}),
              ("step + compact Jacobian (Analytic)", "limit_jacobian", "traad_jacobian", {64: "≤ 1.3", 512: "≤ 1.1", 4096: "≤ 1.1"}),
@@ -550,6 +551,10 @@ def limits_section(path: pathlib.Path) -> list[str]:
         cells = [f"{r[f'{key}/{n}'] / r[f'traad_forward_rollout/{n}']:.2f}"
                  if f"{key}/{n}" in r and f"traad_forward_rollout/{n}" in r else "—" for n in (512, 4096)]
         out.append(f"| {label} | " + " | ".join(cells) + " | ≤ 3 |")
+    # The same ratio for the hand-written loops: how far below it the reference itself stays.
+    cells = [f"{r[f'limit_chain/{n}'] / (100 * r[f'limit_forward/{n}']):.2f}"
+             if f"limit_chain/{n}" in r and f"limit_forward/{n}" in r else "—" for n in (512, 4096)]
+    out.append("| the hand-written chain / 100 of its forward steps | " + " | ".join(cells) + " | — |")
     out += ["", f"Run at {ctx.get('date', '?')}, commit {ctx.get('commit', '?')}, load average "
             f"{ctx.get('loadavg', '?')} (1, 5, 15 min); each time the minimum of 5 repetitions."]
     return out
