@@ -17,7 +17,10 @@
 //   traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N] [--out DIR]
 //                         [--teacher-steps N] [--iterations I] [--episodes E] [--gate G|none]
 //                         [--env ring|figure_eight|both] [--ablation] [--ablation-dir D] [--ablation-seeds S]
-//                         [--trace DIR] [--smoke]
+//                         [--trace DIR] [--start half_spacing|flow] [--smoke]
+//
+// --start flow starts the figure-eight's episodes as FLOW does (FigureEightStart::flow; the
+// default is half a spacing off the crossing), for a teacher trained from that start.
 //
 // --ablation adds the paper's Table III: teachers trained here on the combined reward
 // α R_vel + β R_mpg − λ J (objectives/rewards.hpp, `CombinedReward::paper()`, all three terms) and
@@ -87,6 +90,7 @@ struct Options {
     bool ablation = false;                 // also: teachers trained on CombinedReward variants
     std::filesystem::path ablation_dir;    // empty: train the ablation's teachers here
     std::size_t ablation_seeds = 3;        // teachers per variant loaded from ablation_dir
+    std::string start = "half_spacing";    // the figure-eight's start: half_spacing | flow
     bool smoke = false;
 };
 
@@ -95,7 +99,7 @@ struct Options {
               << "usage: traffic_aware_distill [--ring-teacher P] [--figure-eight-teacher P] [--seeds N]\n"
               << "         [--teacher-steps N] [--iterations I] [--episodes E] [--horizon H] [--gate G|none]\n"
               << "         [--env ring|figure_eight|both] [--out DIR] [--ablation] [--ablation-dir D]\n"
-              << "         [--ablation-seeds S] [--trace DIR] [--smoke]\n";
+              << "         [--ablation-seeds S] [--trace DIR] [--start half_spacing|flow] [--smoke]\n";
     std::exit(2);
 }
 
@@ -110,6 +114,7 @@ Options parse(int argc, char** argv) {
         {"--env", text(o.env)},
         {"--out", text(o.out)},
         {"--trace", text(o.trace)},
+        {"--start", text(o.start)},
         {"--ablation-dir", text(o.ablation_dir)},
         {"--ablation-seeds", count(o.ablation_seeds)},
         {"--seeds", count(o.seeds)},
@@ -136,6 +141,8 @@ Options parse(int argc, char** argv) {
     }
     if (o.env != "ring" && o.env != "figure_eight" && o.env != "both") usage("--env must be ring, figure_eight or both");
     if (o.seeds == 0) usage("--seeds must be at least 1");
+    if (o.start != "half_spacing" && o.start != "flow") usage("--start must be half_spacing or flow");
+    if (o.start == "flow" && o.env == "ring") usage("--start flow needs the figure-eight (--env figure_eight or both)");
     if (o.ablation_seeds == 0) usage("--ablation-seeds must be at least 1");
     if (!o.ablation_dir.empty()) o.ablation = true;
     if (o.smoke) {
@@ -405,9 +412,11 @@ int main(int argc, char** argv) {
     std::vector<Row> rows;
     try {
         if (o.env != "figure_eight") run_env<RingOf>("ring", traad::RingScenario{}, o.ring_teacher, o, rows);
-        if (o.env != "ring")
-            run_env<FigureEightOf>("figure-eight", traad::FigureEightScenario<traad::FigureEight>{traad::FigureEight{}},
-                                   o.figure_eight_teacher, o, rows);
+        if (o.env != "ring") {
+            traad::FigureEightScenario<traad::FigureEight> eight{traad::FigureEight{}};
+            if (o.start == "flow") eight.start = traad::FigureEightStart::flow;
+            run_env<FigureEightOf>("figure-eight", eight, o.figure_eight_teacher, o, rows);
+        }
     } catch (const std::exception& e) {
         std::cerr << "traffic_aware_distill: " << e.what() << "\n";
         return 1;
