@@ -33,6 +33,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -42,6 +43,7 @@
 #include <Eigen/Core>
 
 #include "traad/autodiff/dual.hpp"
+#include "traad/core/cache_aligned.hpp"
 #include "traad/core/config.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/random.hpp"
@@ -70,19 +72,9 @@ public:
           settings_(prototype.settings()),
           n_(settings_.vehicles),
           noise_scale_(settings_.noise * std::sqrt(settings_.dt)),
-          x_(count * n_, 0.0),
-          v_(count * n_, 0.0),
-          spacing_(count * n_, 0.0),
-          v_lead_(count * n_, 0.0),
-          noise_(count * n_, 0.0),
-          acceleration_(count * n_, 0.0),
-          roads_(count, RingRoad{prototype.scenario().length_max}),
-          rngs_(count),
-          objectives_(count, prototype.reward()),
-          previous_command_(count, 0.0),
-          total_steps_(count, 0),
-          episode_steps_(count, 0),
-          work_(pool_.parts()) {}
+          work_(pool_.parts()) {
+        make_workspaces();
+    }
 
     ActionBounds action_bounds() const noexcept { return settings_.action; }
     /// The environment every one of the B copies is (never stepped itself).
@@ -90,22 +82,28 @@ public:
 
     /// Environment b's current traffic state (a copy of its row).
     TrafficState<double> state(std::size_t b) const {
-        check_index(b);
+        const Workspace& w = part_of(b);
         TrafficState<double> s(n_);
         for (std::size_t i = 0; i < n_; ++i) {
-            s.x[i] = x_[b * n_ + i];
-            s.v[i] = v_[b * n_ + i];
+            s.x[i] = w.x[(b - w.first) * n_ + i];
+            s.v[i] = w.v[(b - w.first) * n_ + i];
         }
         return s;
     }
     /// Environment b's simulated time, s (t = 0 at the start of its episode's warm-up).
-    double time(std::size_t b) const { return time_of(total_steps_.at(b)); }
+    double time(std::size_t b) const {
+        const Workspace& w = part_of(b);
+        return time_of(w.total_steps[b - w.first]);
+    }
     /// The length of environment b's current ring, m.
-    double ring_length(std::size_t b) const { return roads_.at(b).length(); }
+    double ring_length(std::size_t b) const {
+        const Workspace& w = part_of(b);
+        return w.roads[b - w.first].length();
+    }
 
     void reset() {
         reset_slices([this](std::size_t part, std::size_t first, std::size_t last) {
-            start_episodes(work_[part], first, last);
+            start_episodes(*work_[part], first, last);
         });
     }
 
@@ -141,46 +139,93 @@ public:
 private:
     using D = Dual<double, 1>;
 
-    void check_index(std::size_t b) const {
+    // One part of the pool: the environments of its slice [first, first + count) and its
+    // thread's buffers. Each part is made on its own thread (`make_workspaces`), from that
+    // thread's allocator arena: no two threads' data lie next to each other in memory, where
+    // stores of one thread and the other's reads (or its prefetcher's) of the neighbouring lines
+    // made 2 threads step the ring no faster than 1.
+    struct alignas(64) Workspace {
+        std::size_t first;  // the index of its first environment
+        // Its environments' vehicles, environment first + l's at l·N … l·N + N − 1.
+        CacheAlignedVector<double> x, v, spacing, v_lead, noise, acceleration;
+        // Per environment of the slice.
+        std::vector<RingRoad> roads;
+        std::vector<EnvRandom> rngs;
+        std::vector<Reward> objectives;
+        std::vector<double> previous_command;
+        std::vector<std::size_t> total_steps, episode_steps;
+
+        std::vector<double> controlled;  // x'_c, v'_c, u, ã of each environment of the slice
+        std::vector<double> tangents;    // ∂ã, ∂u, ∂x'_c, ∂v'_c per ∂a, each environment
+        std::vector<double> start_speed;  // v_c at the step's start, each environment
+        TrafficState<double> view{1};     // one-vehicle views for RingScenario::observe
+        Leaders<double> view_leaders;
+        TrafficState<D> dual_view{1};
+        Leaders<D> dual_view_leaders;
+        std::vector<D> dual_observation = std::vector<D>(RingScenario::observation_size());
+        std::vector<double> observation = std::vector<double>(RingScenario::observation_size());
+        RewardGradient gradient;
+
+        Workspace(std::size_t first_env, std::size_t count, std::size_t n, const Env& prototype)
+            : first(first_env), x(count * n, 0.0), v(count * n, 0.0), spacing(count * n, 0.0), v_lead(count * n, 0.0),
+              noise(count * n, 0.0), acceleration(count * n, 0.0),
+              roads(count, RingRoad{prototype.scenario().length_max}), rngs(count),
+              objectives(count, prototype.reward()), previous_command(count, 0.0), total_steps(count, 0),
+              episode_steps(count, 0) {
+            view_leaders.resize(1);
+            dual_view_leaders.resize(1);
+        }
+    };
+
+
+    // The part (thread) that owns environment b; throws std::out_of_range for b >= B.
+    const Workspace& part_of(std::size_t b) const {
         if (b >= count_)
             throw std::out_of_range("traad: VectorEnv: environment " + std::to_string(b) + " of " + std::to_string(count_));
+        std::size_t part = 0;
+        while (slice(part).second <= b) ++part;
+        return *work_[part];
     }
     double time_of(std::size_t k) const noexcept { return static_cast<double>(k) * settings_.dt; }
-    double* row(std::vector<double>& a, std::size_t b) noexcept { return a.data() + b * n_; }
+    // Environment b's row of one of its part's per-vehicle arrays.
+    double* row(CacheAlignedVector<double>& a, const Workspace& w, std::size_t b) noexcept {
+        return a.data() + (b - w.first) * n_;
+    }
 
     // The humans' noise of the coming step of environments [first, last) (TrafficEnv::draw_noise).
-    void draw_noise(std::size_t first, std::size_t last) {
+    void draw_noise(Workspace& w, std::size_t first, std::size_t last) {
         const std::size_t c = settings_.controlled;
         for (std::size_t b = first; b < last; ++b) {
-            double* noise = row(noise_, b);
+            double* noise = row(w.noise, w, b);
+            EnvRandom& rng = w.rngs[b - w.first];
             for (std::size_t i = 0; i < n_; ++i) noise[i] = 0.0;
             if (noise_scale_ > 0.0) {
-                rngs_[b].normals(noise, c, noise_scale_);
-                rngs_[b].normals(noise + c + 1, n_ - c - 1, noise_scale_);
+                rng.normals(noise, c, noise_scale_);
+                rng.normals(noise + c + 1, n_ - c - 1, noise_scale_);
             }
         }
     }
 
     // The spacings and leader speeds of environments [first, last) at their current state.
-    void update_leaders(std::size_t first, std::size_t last) {
+    void update_leaders(Workspace& w, std::size_t first, std::size_t last) {
         for (std::size_t b = first; b < last; ++b)
-            roads_[b].spacings(n_, row(x_, b), row(v_, b), row(spacing_, b), row(v_lead_, b));
+            w.roads[b - w.first].spacings(n_, row(w.x, w, b), row(w.v, w, b), row(w.spacing, w, b), row(w.v_lead, w, b));
     }
 
     // Every vehicle of environments [first, last) by the humans' rule (IDM + noise, explicit
     // Euler), in place; the accelerations ā_j = (v'_j − v_j)/dt. Vehicle c's values are
     // overwritten by the caller.
-    void advance_humans(std::size_t first, std::size_t last) {
+    void advance_humans(Workspace& w, std::size_t first, std::size_t last) {
         const double dt = settings_.dt;
         const double length = settings_.idm.length;
         const ExplicitEuler euler(dt);
-        double* const x = x_.data();
-        double* const v = v_.data();
-        double* const acc = acceleration_.data();
-        const double* const spacing = spacing_.data();
-        const double* const v_lead = v_lead_.data();
-        const double* const noise = noise_.data();
-        const std::size_t begin = first * n_, end = last * n_;
+        double* const x = w.x.data();
+        double* const v = w.v.data();
+        double* const acc = w.acceleration.data();
+        const double* const spacing = w.spacing.data();
+        const double* const v_lead = w.v_lead.data();
+        const double* const noise = w.noise.data();
+        const std::size_t begin = (first - w.first) * n_, end = (last - w.first) * n_;
         // Captured by value, so that the loop reads its pointers once; the six arrays are
         // distinct, and element j of each is read before it is written: the loop vectorises.
         prototype_.human_model().with_kernel([=](const auto kernel) {
@@ -198,11 +243,11 @@ private:
 
     // Environment b's new leaders and its collision and finiteness check: the first vehicle
     // whose gap is <= 0, or n_ for none. Throws NumericalError for a non-finite state.
-    std::size_t check_row(std::size_t b) {
-        const double* const x = row(x_, b);
-        const double* const v = row(v_, b);
-        const double* const spacing = row(spacing_, b);
-        roads_[b].spacings(n_, x, v, row(spacing_, b), row(v_lead_, b));
+    std::size_t check_row(Workspace& w, std::size_t b) {
+        const double* const x = row(w.x, w, b);
+        const double* const v = row(w.v, w, b);
+        const double* const spacing = row(w.spacing, w, b);
+        w.roads[b - w.first].spacings(n_, x, v, row(w.spacing, w, b), row(w.v_lead, w, b));
         const double length = settings_.idm.length;
         // One branch-free pass over the row (|x| <= max is false for ±∞ and NaN, and vectorises
         // where std::isfinite does not); the vehicle is looked for only when one fails.
@@ -218,29 +263,11 @@ private:
         for (std::size_t i = 0; i < n_; ++i) {
             if (!(std::isfinite(x[i]) && std::isfinite(v[i])))
                 throw NumericalError("traad: TrafficEnv: non-finite state of vehicle " + std::to_string(i) + " at t = " +
-                                     detail::format_number(time_of(total_steps_[b] + 1)) + " s");
+                                     detail::format_number(time_of(w.total_steps[b - w.first] + 1)) + " s");
             if (collision == n_ && !(spacing[i] - length > 0.0)) collision = i;
         }
         return collision;
     }
-
-    // Each thread's buffers (one per part of the pool).
-    struct Workspace {
-        std::vector<double> controlled;  // x'_c, v'_c, u, ã of each environment of the slice
-        std::vector<double> tangents;    // ∂ã, ∂u, ∂x'_c, ∂v'_c per ∂a, each environment
-        std::vector<double> start_speed;  // v_c at the step's start, each environment
-        TrafficState<double> view{1};     // one-vehicle views for RingScenario::observe
-        Leaders<double> view_leaders;
-        TrafficState<D> dual_view{1};
-        Leaders<D> dual_view_leaders;
-        std::vector<D> dual_observation = std::vector<D>(RingScenario::observation_size());
-        std::vector<double> observation = std::vector<double>(RingScenario::observation_size());
-        RewardGradient gradient;
-        Workspace() {
-            view_leaders.resize(1);
-            dual_view_leaders.resize(1);
-        }
-    };
 
     // Starts the next episode of environments [first, last): the scenario's road and initial
     // state from each one's seed, the reward's episode hook, the warm-up in lockstep and the
@@ -248,7 +275,8 @@ private:
     void start_episodes(Workspace& w, std::size_t first, std::size_t last) {
         const RingScenario& scenario = prototype_.scenario();
         for (std::size_t b = first; b < last; ++b) {
-            EnvRandom& rng = rngs_[b];
+            const std::size_t l = b - w.first;
+            EnvRandom& rng = w.rngs[l];
             rng.seed(next_episode_seed(b));
             RingRoad road = scenario.make_road(rng);
             const TrafficState<double> initial = scenario.initial_state(road, rng);
@@ -256,29 +284,30 @@ private:
                 detail::throw_invalid("VectorEnv::reset", "initial_state().size()", static_cast<double>(initial.size()),
                                       "settings().vehicles = " + std::to_string(n_));
             road.validate(initial, settings_.idm.length, 0.0, "VectorEnv::reset: initial state");
-            if constexpr (EpisodeAware<Reward>) objectives_[b].begin_episode(prototype_.episode_start(road));
-            roads_[b] = road;
+            if constexpr (EpisodeAware<Reward>) w.objectives[l].begin_episode(prototype_.episode_start(road));
+            w.roads[l] = road;
             for (std::size_t i = 0; i < n_; ++i) {
-                x_[b * n_ + i] = initial.x[i];
-                v_[b * n_ + i] = initial.v[i];
+                w.x[l * n_ + i] = initial.x[i];
+                w.v[l * n_ + i] = initial.v[i];
             }
-            total_steps_[b] = 0;
-            episode_steps_[b] = 0;
-            previous_command_[b] = 0.0;
+            w.total_steps[l] = 0;
+            w.episode_steps[l] = 0;
+            w.previous_command[l] = 0.0;
         }
-        update_leaders(first, last);
+        update_leaders(w, first, last);
         for (std::size_t k = 0; k < settings_.warmup_steps; ++k) {
-            draw_noise(first, last);
+            draw_noise(w, first, last);
             advance(w, first, last, /*expert_drives=*/true);
             for (std::size_t b = first; b < last; ++b) {
-                const std::size_t collision = check_row(b);
+                const std::size_t l = b - w.first;
+                const std::size_t collision = check_row(w, b);
                 if (collision != n_)
                     throw CollisionError("TrafficEnv::reset: collision during the warm-up: gap of vehicle " +
                                              std::to_string(collision) + " <= 0 at t = " +
-                                             detail::format_number(time_of(total_steps_[b] + 1)) + " s",
-                                         collision, time_of(total_steps_[b] + 1));
-                previous_command_[b] = w.controlled[4 * (b - first) + 2];
-                ++total_steps_[b];
+                                             detail::format_number(time_of(w.total_steps[l] + 1)) + " s",
+                                         collision, time_of(w.total_steps[l] + 1));
+                w.previous_command[l] = w.controlled[4 * (b - first) + 2];
+                ++w.total_steps[l];
             }
         }
         for (std::size_t b = first; b < last; ++b) {
@@ -302,17 +331,17 @@ private:
         // The controlled vehicles first: their update reads the step's start state, which the
         // humans' loop then overwrites in place.
         for (std::size_t b = first; b < last; ++b) {
-            const std::size_t j = b * n_ + c;
+            const std::size_t j = (b - w.first) * n_ + c;
             double* out = w.controlled.data() + 4 * (b - first);
-            w.start_speed[b - first] = v_[j];
+            w.start_speed[b - first] = w.v[j];
             if (expert_drives) {
-                const auto d = prototype_.controlled_step(x_[j], v_[j], spacing_[j], v_lead_[j], 0.0, true);
+                const auto d = prototype_.controlled_step(w.x[j], w.v[j], w.spacing[j], w.v_lead[j], 0.0, true);
                 out[0] = d.x;
                 out[1] = d.v;
                 out[2] = d.command;
                 out[3] = d.action;
             } else {
-                const auto d = prototype_.controlled_step(D(x_[j]), D(v_[j]), D(spacing_[j]), D(v_lead_[j]),
+                const auto d = prototype_.controlled_step(D(w.x[j]), D(w.v[j]), D(w.spacing[j]), D(w.v_lead[j]),
                                                           traad::seed<1>(actions_(static_cast<Eigen::Index>(b)), 0));
                 out[0] = d.x.v;
                 out[1] = d.v.v;
@@ -325,13 +354,13 @@ private:
                 t[3] = d.v.d[0];
             }
         }
-        advance_humans(first, last);
+        advance_humans(w, first, last);
         for (std::size_t b = first; b < last; ++b) {
-            const std::size_t j = b * n_ + c;
+            const std::size_t j = (b - w.first) * n_ + c;
             const double* out = w.controlled.data() + 4 * (b - first);
-            x_[j] = out[0];
-            v_[j] = out[1];
-            acceleration_[j] = (out[1] - w.start_speed[b - first]) / settings_.dt;
+            w.x[j] = out[0];
+            w.v[j] = out[1];
+            w.acceleration[j] = (out[1] - w.start_speed[b - first]) / settings_.dt;
         }
     }
 
@@ -341,24 +370,24 @@ private:
     // them; the leader's tangent is 0 (TrafficEnv: every other vehicle's ∂s'/∂a is 0), or c's
     // own when c follows itself (N = 1), as `leaders_along` gives it.
     void observe(Workspace& w, std::size_t b, bool with_derivative, std::size_t first = 0) {
-        const std::size_t j = b * n_ + settings_.controlled;
+        const std::size_t l = b - w.first, j = l * n_ + settings_.controlled;
         const RingScenario& scenario = prototype_.scenario();
-        const double t = time_of(total_steps_[b]);
+        const double t = time_of(w.total_steps[l]);
         if (!with_derivative) {
-            w.view.x[0] = x_[j];
-            w.view.v[0] = v_[j];
-            w.view_leaders.spacing[0] = spacing_[j];
-            w.view_leaders.v_lead[0] = v_lead_[j];
-            scenario.observe(roads_[b], w.view, t, w.view_leaders, 0, std::span<double>(w.observation));
+            w.view.x[0] = w.x[j];
+            w.view.v[0] = w.v[j];
+            w.view_leaders.spacing[0] = w.spacing[j];
+            w.view_leaders.v_lead[0] = w.v_lead[j];
+            scenario.observe(w.roads[l], w.view, t, w.view_leaders, 0, std::span<double>(w.observation));
             return;
         }
         const bool self = n_ == 1;
         const double dx = w.tangents[4 * (b - first) + 2], dv = w.tangents[4 * (b - first) + 3];
-        w.dual_view.x[0] = D(x_[j], {dx});
-        w.dual_view.v[0] = D(v_[j], {dv});
-        w.dual_view_leaders.spacing[0] = D(spacing_[j], {(self ? dx : 0.0) - dx});
-        w.dual_view_leaders.v_lead[0] = D(v_lead_[j], {self ? dv : 0.0});
-        scenario.observe(roads_[b], w.dual_view, t, w.dual_view_leaders, 0, std::span<D>(w.dual_observation));
+        w.dual_view.x[0] = D(w.x[j], {dx});
+        w.dual_view.v[0] = D(w.v[j], {dv});
+        w.dual_view_leaders.spacing[0] = D(w.spacing[j], {(self ? dx : 0.0) - dx});
+        w.dual_view_leaders.v_lead[0] = D(w.v_lead[j], {self ? dv : 0.0});
+        scenario.observe(w.roads[l], w.dual_view, t, w.dual_view_leaders, 0, std::span<D>(w.dual_observation));
         for (std::size_t k = 0; k < observation_size(); ++k) {
             w.observation[k] = w.dual_observation[k].v;
             d_observation_d_action_(static_cast<Eigen::Index>(b), static_cast<Eigen::Index>(k)) = w.dual_observation[k].d[0];
@@ -369,38 +398,39 @@ private:
     // each environment's reward, gradients, observation and bookkeeping (TrafficEnv::step and
     // the generic VectorEnv's step_one); the environments whose episode ended start their next.
     void step_slice(std::size_t part, std::size_t first, std::size_t last) {
-        Workspace& w = work_[part];
+        Workspace& w = *work_[part];
         const std::size_t c = settings_.controlled;
         const double dt = settings_.dt;
-        draw_noise(first, last);
+        draw_noise(w, first, last);
         advance(w, first, last, /*expert_drives=*/false);
         for (std::size_t b = first; b < last; ++b) {
-            const std::size_t collision = check_row(b);
-            ++total_steps_[b];
-            ++episode_steps_[b];
+            const std::size_t l = b - w.first;
+            const std::size_t collision = check_row(w, b);
+            ++w.total_steps[l];
+            ++w.episode_steps[l];
             const double* out = w.controlled.data() + 4 * (b - first);
             const double* t = w.tangents.data() + 4 * (b - first);
             const double command = out[2], action = out[3];
             const double dclip = t[0], du = t[1], dx = t[2], dv = t[3];
-            const RewardInput<double> in{std::span<const double>(row(v_, b), n_),
-                                         std::span<const double>(row(acceleration_, b), n_), command,
-                                         previous_command_[b], action};
+            const RewardInput<double> in{std::span<const double>(row(w.v, w, b), n_),
+                                         std::span<const double>(row(w.acceleration, w, b), n_), command,
+                                         w.previous_command[l], action};
             const auto e = static_cast<Eigen::Index>(b);
             const bool collided = collision != n_;
             double reward = 0.0;
             if (collided) {
                 d_reward_d_action_(e) = 0.0;
             } else {
-                reward = objectives_[b].value(in);
+                reward = w.objectives[l].value(in);
                 const RewardGradient& g = w.gradient;
-                value_and_gradient(objectives_[b], in, w.gradient);
+                value_and_gradient(w.objectives[l], in, w.gradient);
                 d_reward_d_action_(e) = g.d_speed[c] * dv + g.d_acceleration[c] * (dv / dt) + g.d_command * du +
                                         g.d_action * dclip;
             }
             state_gradient_norms_(e) = std::sqrt(dx * dx + dv * dv);
             observe(w, b, true, first);
-            previous_command_[b] = command;
-            const bool ended = record_step(b, reward, collided, episode_steps_[b] >= settings_.horizon);
+            w.previous_command[l] = command;
+            const bool ended = record_step(b, reward, collided, w.episode_steps[l] >= settings_.horizon);
             RowMatrix& target = ended ? final_observations_ : observations_;
             for (std::size_t k = 0; k < observation_size(); ++k) target(e, static_cast<Eigen::Index>(k)) = w.observation[k];
         }
@@ -422,15 +452,15 @@ private:
     std::size_t n_;       // vehicles per environment
     double noise_scale_;  // √dt σ, m/s²
 
-    // The B·N vehicles: environment b's at b·N … b·N + N − 1.
-    std::vector<double> x_, v_, spacing_, v_lead_, noise_, acceleration_;
-    // Per environment.
-    std::vector<RingRoad> roads_;
-    std::vector<EnvRandom> rngs_;
-    std::vector<Reward> objectives_;
-    std::vector<double> previous_command_;
-    std::vector<std::size_t> total_steps_, episode_steps_;
-    std::vector<Workspace> work_;  // one per part
+    std::vector<std::unique_ptr<Workspace>> work_;  // one per part, made on the part's thread
+
+    void make_workspaces() {
+        auto make = [this](std::size_t part) {
+            const auto [first, last] = slice(part);
+            work_[part] = std::make_unique<Workspace>(first, last - first, n_, prototype_);
+        };
+        guarded(make);
+    }
 };
 
 }  // namespace traad

@@ -16,6 +16,7 @@
 
 #include <Eigen/Core>
 
+#include "traad/core/cache_aligned.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/random.hpp"
 #include "traad/core/worker_pool.hpp"
@@ -120,7 +121,7 @@ protected:
         if (episodes.size() != count_)
             throw_invalid("VectorEnv::restart", "episodes.size()", static_cast<double>(episodes.size()),
                           "the number of environments (" + std::to_string(count_) + ")");
-        episodes_ = episodes;
+        episodes_.assign(episodes.begin(), episodes.end());
     }
 
     /// `step`'s checks (a running vector, one finite action per environment), before anything
@@ -197,8 +198,11 @@ protected:
     /// (kept as finished when it ended). Returns whether the episode ended.
     bool record_step(std::size_t b, double reward, bool terminated, bool truncated) {
         rewards_(static_cast<Eigen::Index>(b)) = reward;
-        terminated_[b] = terminated ? 1 : 0;
-        truncated_[b] = truncated ? 1 : 0;
+        // Written only when they change: the flags of 64 environments share one cache line, and
+        // a store every step from each thread's slice would make the threads take it in turns.
+        const unsigned char term = terminated ? 1 : 0, trunc = truncated ? 1 : 0;
+        if (terminated_[b] != term) terminated_[b] = term;
+        if (truncated_[b] != trunc) truncated_[b] = trunc;
         running_return_[b] += reward;
         ++running_length_[b];
         if (!(terminated || truncated)) return false;
@@ -217,9 +221,9 @@ protected:
     RowMatrix observations_, final_observations_, d_observation_d_action_;
     Eigen::VectorXd rewards_, d_reward_d_action_, state_gradient_norms_, actions_;
     std::vector<unsigned char> terminated_, truncated_;
-    std::vector<std::uint64_t> episodes_;
-    std::vector<double> running_return_, finished_return_;
-    std::vector<std::size_t> running_length_, finished_length_;
+    CacheAlignedVector<std::uint64_t> episodes_;
+    CacheAlignedVector<double> running_return_, finished_return_;
+    CacheAlignedVector<std::size_t> running_length_, finished_length_;
 
 private:
     static std::size_t check_count(std::size_t count) {
