@@ -2,8 +2,9 @@
 /// \file
 /// `VectorEnv<RingEnv<Reward, Fuel>>`: FLOW's ring, B environments stepped in lockstep with
 /// their states in structure-of-arrays form across the environments — x, v, the spacing and the
-/// leader speed of all B·N vehicles in one array each, environment b's vehicles at b·N … b·N + N − 1
-/// — so that one vehicle loop updates every human of a slice of environments at once.
+/// leader speed of all the vehicles of a thread's slice of environments in one array each, the
+/// slice's environment l's vehicles at l·N … l·N + N − 1 — so that one vehicle loop updates every
+/// human of the slice at once. Each slice's storage is its own, allocated by its own thread.
 ///
 /// It is a specialisation of `VectorEnv` (env/vector_env.hpp), chosen whenever the environment
 /// is a `RingEnv`, with the same interface (less `env(b)`, whose state lives here: `state(b)`,
