@@ -178,7 +178,6 @@ private:
         }
     };
 
-
     // The part (thread) that owns environment b; throws std::out_of_range for b >= B.
     const Workspace& part_of(std::size_t b) const {
         if (b >= count_)
