@@ -44,7 +44,6 @@
 #include <Eigen/Core>
 
 #include "traad/autodiff/dual.hpp"
-#include "traad/core/cache_aligned.hpp"
 #include "traad/core/config.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/random.hpp"
@@ -145,10 +144,10 @@ private:
     // thread's allocator arena: no two threads' data lie next to each other in memory, where
     // stores of one thread and the other's reads (or its prefetcher's) of the neighbouring lines
     // made 2 threads step the ring no faster than 1.
-    struct alignas(64) Workspace {
+    struct Workspace {
         std::size_t first;  // the index of its first environment
         // Its environments' vehicles, environment first + l's at l·N … l·N + N − 1.
-        CacheAlignedVector<double> x, v, spacing, v_lead, noise, acceleration;
+        std::vector<double> x, v, spacing, v_lead, noise, acceleration;
         // Per environment of the slice.
         std::vector<RingRoad> roads;
         std::vector<EnvRandom> rngs;
@@ -188,7 +187,7 @@ private:
     }
     double time_of(std::size_t k) const noexcept { return static_cast<double>(k) * settings_.dt; }
     // Environment b's row of one of its part's per-vehicle arrays.
-    double* row(CacheAlignedVector<double>& a, const Workspace& w, std::size_t b) noexcept {
+    double* row(std::vector<double>& a, const Workspace& w, std::size_t b) noexcept {
         return a.data() + (b - w.first) * n_;
     }
 

@@ -16,7 +16,6 @@
 
 #include <Eigen/Core>
 
-#include "traad/core/cache_aligned.hpp"
 #include "traad/core/errors.hpp"
 #include "traad/core/random.hpp"
 #include "traad/core/worker_pool.hpp"
@@ -199,7 +198,8 @@ protected:
     bool record_step(std::size_t b, double reward, bool terminated, bool truncated) {
         rewards_(static_cast<Eigen::Index>(b)) = reward;
         // Written only when they change: the flags of 64 environments share one cache line, and
-        // a store every step from each thread's slice would make the threads take it in turns.
+        // a store every step from each thread's slice makes the threads take it in turns (the
+        // ring's vector of 64 on 2 threads: 4.6 against 7.1·10⁶ steps/s, bench/env_step).
         const unsigned char term = terminated ? 1 : 0, trunc = truncated ? 1 : 0;
         if (terminated_[b] != term) terminated_[b] = term;
         if (truncated_[b] != trunc) truncated_[b] = trunc;
@@ -221,9 +221,9 @@ protected:
     RowMatrix observations_, final_observations_, d_observation_d_action_;
     Eigen::VectorXd rewards_, d_reward_d_action_, state_gradient_norms_, actions_;
     std::vector<unsigned char> terminated_, truncated_;
-    CacheAlignedVector<std::uint64_t> episodes_;
-    CacheAlignedVector<double> running_return_, finished_return_;
-    CacheAlignedVector<std::size_t> running_length_, finished_length_;
+    std::vector<std::uint64_t> episodes_;
+    std::vector<double> running_return_, finished_return_;
+    std::vector<std::size_t> running_length_, finished_length_;
 
 private:
     static std::size_t check_count(std::size_t count) {
