@@ -98,6 +98,19 @@ void zipper(const traad::IdmParameters<double>& idm, double v0, std::size_t step
     std::printf("\n");
 }
 
+// The rows of one start: IDM only, then each pace U, then each gather T followed by each U.
+void pacing_table(const traad::FigureEightScenario<traad::FigureEight>& scenario, int episodes,
+                  const std::vector<double>& paces, const std::vector<double>& gathers,
+                  const std::vector<double>& gather_paces) {
+    traad::FigureEightScenario<traad::FigureEight> idm_only = scenario;
+    idm_only.env.gating = {true, std::numeric_limits<double>::infinity()};  // the expert always drives
+    Env baseline{idm_only}, env{scenario};
+    print("IDM only", 0, 0, run(baseline, episodes, 0.0, 0.0));
+    for (double u : paces) print("pace U = %.0f m/s", u, 0, run(env, episodes, 0.0, u));
+    for (double t : gathers)
+        for (double u : gather_paces) print("gather %.0f s, then U = %.1f", t, u, run(env, episodes, t, u));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -105,31 +118,18 @@ int main(int argc, char** argv) {
     const int episodes = smoke ? 2 : 10;
     traad::FigureEightScenario<traad::FigureEight> scenario;
     if (smoke) scenario.env.horizon = 300;
-    traad::FigureEightScenario<traad::FigureEight> idm_only = scenario;
-    idm_only.env.gating = {true, std::numeric_limits<double>::infinity()};  // the expert always drives
-    Env baseline{idm_only}, env{scenario};
-
     std::printf("FLOW's figure-eight, %d held-out episodes of %zu steps; fleet mean speed (m/s)\n", episodes,
                 scenario.env.horizon);
     std::printf("%-28s %10s %10s %10s\n", "controlled vehicle", "episode", "last 50 s", "collisions");
-    print("IDM only", 0, 0, run(baseline, episodes, 0.0, 0.0));
     const std::vector<double> paces = smoke ? std::vector<double>{7.0} : std::vector<double>{4, 5, 6, 7, 8, 9};
-    for (double u : paces) print("pace U = %.0f m/s", u, 0, run(env, episodes, 0.0, u));
-    const std::vector<double> gathers = smoke ? std::vector<double>{10} : std::vector<double>{10, 15, 20, 30, 60, 90};
-    for (double t : gathers)
-        for (double u : {6.0, 7.0, 7.5}) print("gather %.0f s, then U = %.1f", t, u, run(env, episodes, t, u));
-
+    pacing_table(scenario, episodes, paces, smoke ? std::vector<double>{10} : std::vector<double>{10, 15, 20, 30, 60, 90},
+                 {6.0, 7.0, 7.5});
     // FLOW's own start (FigureEightStart::flow): the controlled vehicle 63.6 m before the
     // crossing, where standing does not hold up the other branch.
-    traad::FigureEightScenario<traad::FigureEight> flow_start = scenario, flow_idm_only = idm_only;
-    flow_start.start = flow_idm_only.start = traad::FigureEightStart::flow;
-    Env flow_baseline{flow_idm_only}, flow_env{flow_start};
     std::printf("FLOW's start:\n");
-    print("IDM only", 0, 0, run(flow_baseline, episodes, 0.0, 0.0));
-    for (double u : paces) print("pace U = %.0f m/s", u, 0, run(flow_env, episodes, 0.0, u));
-    const std::vector<double> flow_gathers = smoke ? std::vector<double>{10} : std::vector<double>{10, 14, 16, 18, 20, 30};
-    for (double t : flow_gathers)
-        for (double u : {6.5, 7.0, 7.5}) print("gather %.0f s, then U = %.1f", t, u, run(flow_env, episodes, t, u));
+    scenario.start = traad::FigureEightStart::flow;
+    pacing_table(scenario, episodes, paces, smoke ? std::vector<double>{10} : std::vector<double>{10, 14, 16, 18, 20, 30},
+                 {6.5, 7.0, 7.5});
 
     const std::size_t steps = smoke ? 250 : 1500;
     for (double v0 : {7.0, 7.5}) zipper(scenario.env.idm, v0, steps);
