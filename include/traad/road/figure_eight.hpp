@@ -270,14 +270,7 @@ public:
     /// x_i = (N − 1 − i + ½) L / N. With N even, vehicles i and i + N/2 are level in
     /// projection; near the crossing the higher index of such a pair waits at the stop line.
     TrafficState<double> evenly_spaced(std::size_t n, double speed) const {
-        if (n == 0) detail::throw_invalid("FigureEight::evenly_spaced", "n", 0.0, "at least 1 vehicle");
-        detail::require_non_negative("FigureEight::evenly_spaced", "speed", speed);
-        TrafficState<double> s(n);
-        for (std::size_t i = 0; i < n; ++i) {
-            s.x[i] = (static_cast<double>(n - 1 - i) + 0.5) * length_ / static_cast<double>(n);
-            s.v[i] = speed;
-        }
-        return s;
+        return spaced("FigureEight::evenly_spaced", n, speed, 0.5, 0.0);
     }
 
     /// N vehicles at one speed (m/s) as FLOW's uniform start places them: L/N apart from the
@@ -288,14 +281,7 @@ public:
     /// from it (the higher index waits at the stop line). Other N may put two vehicles inside
     /// the crossing; `validate` reports it.
     TrafficState<double> flow_start(std::size_t n, double speed) const {
-        if (n == 0) detail::throw_invalid("FigureEight::flow_start", "n", 0.0, "at least 1 vehicle");
-        detail::require_non_negative("FigureEight::flow_start", "speed", speed);
-        TrafficState<double> s(n);
-        for (std::size_t i = 0; i < n; ++i) {
-            s.x[i] = static_cast<double>(n - 1 - i) * length_ / static_cast<double>(n) - h_;
-            s.v[i] = speed;
-        }
-        return s;
+        return spaced("FigureEight::flow_start", n, speed, 0.0, -h_);
     }
 
     /// Conflict coordinate u (m) of an unwrapped position x (m) and its crossing index k
@@ -324,6 +310,19 @@ public:
     }
 
 private:
+    // N vehicles at one speed, x_i = (N − 1 − i + spacings) L / N + metres.
+    TrafficState<double> spaced(std::string_view context, std::size_t n, double speed, double spacings,
+                                double metres) const {
+        if (n == 0) detail::throw_invalid(context, "n", 0.0, "at least 1 vehicle");
+        detail::require_non_negative(context, "speed", speed);
+        TrafficState<double> s(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            s.x[i] = (static_cast<double>(n - 1 - i) + spacings) * length_ / static_cast<double>(n) + metres;
+            s.v[i] = speed;
+        }
+        return s;
+    }
+
     struct Run {
         std::size_t first = 0;     // index of the vehicle with the smallest u
         Conflict first_conflict{};  // its conflict
