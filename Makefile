@@ -10,10 +10,11 @@
 #   make test-mpi        deps (OpenMPI included), Release build, the MPI tests (ctest -L mpi: traad-sweep
 #                        and data-parallel PPO/TRPO under mpirun -n 2; docs/mpi.md)
 #   make reproduce-rl    deps, Release build, the phase-1 sweeps of docs/reproduction.md (PPO/TRPO vs
-#                        DiffPPO/DiffTRPO: figure-eight and ring, 10 seeds -> out/rl/; the ring with
-#                        FLOW's preset, 10 seeds -> out/rl_ring/), JOBS at a time, figures and tables
+#                        DiffPPO/DiffTRPO: figure-eight and ring, 10 seeds -> out/rl/; with FLOW's
+#                        preset the ring, 10 seeds -> out/rl_ring/, and the figure-eight, 5 seeds ->
+#                        out/rl_figure_eight/), JOBS at a time, figures and tables
 #   make reproduce-distill  deps, Release build, phase 2 of docs/distillation.md from the sweeps'
-#                        teachers in RL_DIR and RING_DIR: table, ablation, speed figures
+#                        teachers in RING_DIR and F8_DIR (or RL_DIR): table, ablation, speed figures
 #   make evaluate        deps, Release build of traad-evaluate, each examples/policies/<name>.policy.txt
 #                        with its <name>.args flags on held-out seeds -> out/evaluation/<name>.json
 #   make bench           deps (+ python3-torch), Release -march=native build of bench/, then
@@ -41,15 +42,16 @@ DEMO_ARGS      ?=
 # After the demo: the committed PPO policy on three held-out ring episodes, and the command that trained it.
 DEMO_POLICY    ?= ring_ppo
 DEMO_POLICY_TRAIN ?= figure_eight_rl --env ring --reward desired_eq --gate 0 --algo ppo --preset flow --log-std -1 --steps 2400000 --eval-every 4 --seed 1
-# Where reproduce-distill finds the phase-1 sweeps (reproduce-rl's out/rl and out/rl_ring).
+# Where reproduce-distill finds the phase-1 sweeps (reproduce-rl's out/rl, out/rl_ring, out/rl_figure_eight).
 RL_DIR         ?= out/rl
 RING_DIR       ?= out/rl_ring
+F8_DIR         ?= out/rl_figure_eight
 
 .DEFAULT_GOAL := help
 .PHONY: help deps configure build demo test reproduce-rl reproduce-distill evaluate configure-sanitize test-sanitize test-sumo test-mpi validation configure-bench bench clean
 
 help:
-	@sed -n '3,22p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,23p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -78,10 +80,12 @@ reproduce-rl: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target figure_eight_rl
 	/usr/bin/python3 examples/figure_eight_rl.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS)
 	/usr/bin/python3 examples/ring_gradients.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS) --out $(RING_DIR)
+	/usr/bin/python3 examples/ring_gradients.py run --env figure_eight --seeds 5 --bin $(abspath $(BUILD))/examples/figure_eight_rl \
+	  --jobs $(JOBS) --out $(F8_DIR)
 
 reproduce-distill: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target traffic_aware_distill figure_eight_rl
-	/usr/bin/python3 examples/traffic_aware_distill.py --bin $(abspath $(BUILD))/examples/traffic_aware_distill --rl-dir $(RL_DIR) --ring-dir $(RING_DIR) \
+	/usr/bin/python3 examples/traffic_aware_distill.py --bin $(abspath $(BUILD))/examples/traffic_aware_distill --rl-dir $(RL_DIR) --ring-dir $(RING_DIR) --f8-dir $(F8_DIR) \
 	  --rl-bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS)
 
 # One JSON per committed policy (examples/policies/README.md); the default seed of traad-evaluate

@@ -13,7 +13,8 @@
 // that the vehicles of the two branches alternate through the crossing at 14.9 m) at a common
 // speed v₀, the fleet mean speed in windows of the 150 s.
 //
-// Each row prints the fleet mean speed over the episode and over its last 50 s (m/s) and the
+// Both tables run from FLOW's start and from the half-spacing start (FigureEightStart). Each row
+// prints the fleet mean speed over the episode and over its last 50 s (m/s) and the
 // number of episodes that ended in a collision. docs/reproduction.md quotes its output.
 // `--smoke` runs 2 episodes of 300 steps and a short zipper run.
 
@@ -122,14 +123,17 @@ int main(int argc, char** argv) {
                 scenario.env.horizon);
     std::printf("%-28s %10s %10s %10s\n", "controlled vehicle", "episode", "last 50 s", "collisions");
     const std::vector<double> paces = smoke ? std::vector<double>{7.0} : std::vector<double>{4, 5, 6, 7, 8, 9};
-    pacing_table(scenario, episodes, paces, smoke ? std::vector<double>{10} : std::vector<double>{10, 15, 20, 30, 60, 90},
-                 {6.0, 7.0, 7.5});
-    // FLOW's own start (FigureEightStart::flow): the controlled vehicle 63.6 m before the
+    // FLOW's start (FigureEightStart::flow, the default): the controlled vehicle 63.6 m before the
     // crossing, where standing does not hold up the other branch.
     std::printf("FLOW's start:\n");
-    scenario.start = traad::FigureEightStart::flow;
     pacing_table(scenario, episodes, paces, smoke ? std::vector<double>{10} : std::vector<double>{10, 14, 16, 18, 20, 30},
                  {6.5, 7.0, 7.5});
+    // Half a spacing off the crossing (FigureEightStart::half_spacing): the controlled vehicle
+    // 14.9 m before it, inside its approach zone.
+    std::printf("The half-spacing start:\n");
+    scenario.start = traad::FigureEightStart::half_spacing;
+    pacing_table(scenario, episodes, paces, smoke ? std::vector<double>{10} : std::vector<double>{10, 15, 20, 30, 60, 90},
+                 {6.0, 7.0, 7.5});
 
     const std::size_t steps = smoke ? 250 : 1500;
     for (double v0 : {7.0, 7.5}) zipper(scenario.env.idm, v0, steps);

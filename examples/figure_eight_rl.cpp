@@ -22,9 +22,10 @@
 // whole episodes, as the preset's) with the curve and the best policy so far every K iterations;
 // --resume continues a stopped run from it exactly; --patience K stops after K evaluations
 // without a better selection return.
-// --start flow starts each figure-eight episode as FLOW does (FigureEightStart::flow: the vehicles
-// L/N apart from the foot of straight A, the controlled vehicle 63.6 m before the crossing);
-// the default is half a spacing off the crossing (FigureEightStart::half_spacing).
+// The figure-eight's episodes start as FLOW's do (FigureEightStart::flow: the vehicles L/N apart
+// from the foot of straight A, the controlled vehicle 63.6 m before the crossing); --start
+// half_spacing starts them half a spacing off the crossing instead (FigureEightStart::half_spacing,
+// the runs' stems then end their environment with "_half_spacing"; --start flow is the default).
 // --safe-speed adds FLOW's safety layer (the command capped so that the controlled vehicle
 // stays at or below the safe speed behind its leader), with or without the gate.
 //
@@ -98,7 +99,7 @@ struct Options {
     std::size_t patience = 0;          // stop after this many evaluations without a better one (0: never)
     bool scale_rewards = false;  // rewards divided by the std of the discounted return (normalisation.hpp)
     bool safe_speed = false;  // FLOW's safety layer: the command capped at the safe speed behind the leader
-    std::string start = "half_spacing";  // the figure-eight's start: half_spacing | flow
+    std::optional<std::string> start;  // --start half_spacing|flow (the figure-eight only; default FLOW's)
 };
 
 std::vector<std::size_t> parse_widths(const std::string& text) {
@@ -183,8 +184,8 @@ Options parse(int argc, char** argv) {
     }
     if (o.env != "figure_eight" && o.env != "ring") usage("--env must be figure_eight or ring");
     if (o.algo != "ppo" && o.algo != "trpo") usage("--algo must be ppo or trpo");
-    if (o.start != "half_spacing" && o.start != "flow") usage("--start must be half_spacing or flow");
-    if (o.start == "flow" && o.env != "figure_eight") usage("--start flow needs --env figure_eight");
+    if (o.start && *o.start != "half_spacing" && *o.start != "flow") usage("--start must be half_spacing or flow");
+    if (o.start && o.env != "figure_eight") usage("--start needs --env figure_eight");
     if (!(o.delta >= 0.0)) usage("--delta must be >= 0");
     if (o.reward != "flow" && o.reward != "desired" && o.reward != "desired_eq" && o.reward != "combined" && o.reward != "no_velocity" && o.reward != "no_fuel" &&
         o.reward != "no_jerk")
@@ -213,7 +214,7 @@ Scenario configure(Scenario sc, std::size_t horizon, double gate, bool safe_spee
 
 template <class Env, class Learner>
 int train_and_evaluate(const Options& o, Learner& learner, Env& eval_env, Env& baseline_env) {
-    const std::string stem = o.env + (o.start == "flow" ? "_flow_start" : "") + (o.reward == "flow" ? "" : "_" + o.reward) +
+    const std::string stem = o.env + (o.start == "half_spacing" ? "_half_spacing" : "") + (o.reward == "flow" ? "" : "_" + o.reward) +
                              "_" + o.algo + "_d" +
                              std::to_string(o.delta).substr(0, 4) + (o.uphill ? "_up" : "") + "_s" + std::to_string(o.seed);
     const std::string label = o.algo + (o.delta > 0.0 ? " diff d=" + std::to_string(o.delta).substr(0, 4) : "") +
@@ -395,7 +396,7 @@ int main(int argc, char** argv) {
     const std::size_t horizon = o.smoke ? 200 : 0;
     using Road = traad::FigureEight;
     traad::FigureEightScenario<Road> eight{Road{}};
-    if (o.start == "flow") eight.start = traad::FigureEightStart::flow;
+    if (o.start == "half_spacing") eight.start = traad::FigureEightStart::half_spacing;
     if (o.reward == "flow") {
         if (o.env == "ring") return run<traad::RingEnv<>>(o, traad::RingScenario{}, horizon, traad::WaveAttenuationReward{});
         return run<traad::FigureEightEnv<Road>>(o, eight, horizon, traad::DesiredVelocity{});

@@ -3,7 +3,7 @@
 batched learner at FLOW's per-iteration budget (examples/figure_eight_rl --preset flow: 20 whole
 episodes per iteration, λ = 1): PPO and TRPO against DiffPPO and DiffTRPO with the symmetric and
 the uphill (along ∂r/∂a) perturbation, several seeds each, on FLOW's ring (--env ring, the
-default) or on the figure-eight from FLOW's start (--env figure_eight: --start flow, FLOW's
+default) or on the figure-eight from FLOW's start (--env figure_eight: its default start, FLOW's
 reward).
 
     examples/ring_gradients.py run  --bin build/release/examples/figure_eight_rl [--env ring|figure_eight]
@@ -32,8 +32,8 @@ ENVS = {
                  prefix="ring_desired_eq", figure="ring_effect_of_gradients.png", title="ring",
                  marker="examples/ring_gradients.py",
                  caption="Ring, {steps} environment steps per run (20 iterations of 20 episodes)"),
-    "figure_eight": dict(steps=1_500_000, args=["--env", "figure_eight", "--start", "flow"] + COMMON,
-                         prefix="figure_eight_flow_start", figure="figure_eight_flow_effect_of_gradients.png",
+    "figure_eight": dict(steps=1_500_000, args=["--env", "figure_eight"] + COMMON,
+                         prefix="figure_eight", figure="figure_eight_flow_effect_of_gradients.png",
                          title="figure-eight from FLOW's start", marker="examples/ring_gradients.py --env figure_eight",
                          caption="Figure-eight from FLOW's start, {steps} environment steps per run "
                                  "(50 iterations of 20 episodes)"),
@@ -144,7 +144,7 @@ def main():
     for command in ("run", "plot"):
         p = sub.add_parser(command)
         p.add_argument("--env", choices=sorted(ENVS), default="ring")
-        p.add_argument("--out", help="default: out/rl_ring (ring), out/rl_figure_eight_flow (figure_eight)")
+        p.add_argument("--out", help="default: out/rl_ring (ring), out/rl_figure_eight (figure_eight)")
         p.add_argument("--seeds", type=int, default=10)
         if command == "run":
             p.add_argument("--bin", required=True)
@@ -152,7 +152,7 @@ def main():
             add_mpi_arguments(p)
     args = parser.parse_args()
     if args.out is None:
-        args.out = os.path.join(ROOT, "out", "rl_ring" if args.env == "ring" else "rl_figure_eight_flow")
+        args.out = os.path.join(ROOT, "out", "rl_ring" if args.env == "ring" else "rl_figure_eight")
     run(args) if args.command == "run" else plot(args)
 
 

@@ -19,8 +19,8 @@
 //                         [--env ring|figure_eight|both] [--ablation] [--ablation-dir D] [--ablation-seeds S]
 //                         [--trace DIR] [--start half_spacing|flow] [--smoke]
 //
-// --start flow starts the figure-eight's episodes as FLOW does (FigureEightStart::flow; the
-// default is half a spacing off the crossing), for a teacher trained from that start.
+// The figure-eight's episodes start as FLOW's do (FigureEightStart::flow, the default); --start
+// half_spacing starts them half a spacing off the crossing, for a teacher trained from there.
 //
 // --ablation adds the paper's Table III: teachers trained here on the combined reward
 // α R_vel + β R_mpg − λ J (objectives/rewards.hpp, `CombinedReward::paper()`, all three terms) and
@@ -90,7 +90,7 @@ struct Options {
     bool ablation = false;                 // also: teachers trained on CombinedReward variants
     std::filesystem::path ablation_dir;    // empty: train the ablation's teachers here
     std::size_t ablation_seeds = 3;        // teachers per variant loaded from ablation_dir
-    std::string start = "half_spacing";    // the figure-eight's start: half_spacing | flow
+    std::optional<std::string> start;      // --start half_spacing|flow (default FLOW's)
     bool smoke = false;
 };
 
@@ -141,8 +141,8 @@ Options parse(int argc, char** argv) {
     }
     if (o.env != "ring" && o.env != "figure_eight" && o.env != "both") usage("--env must be ring, figure_eight or both");
     if (o.seeds == 0) usage("--seeds must be at least 1");
-    if (o.start != "half_spacing" && o.start != "flow") usage("--start must be half_spacing or flow");
-    if (o.start == "flow" && o.env == "ring") usage("--start flow needs the figure-eight (--env figure_eight or both)");
+    if (o.start && *o.start != "half_spacing" && *o.start != "flow") usage("--start must be half_spacing or flow");
+    if (o.start && o.env == "ring") usage("--start needs the figure-eight (--env figure_eight or both)");
     if (o.ablation_seeds == 0) usage("--ablation-seeds must be at least 1");
     if (!o.ablation_dir.empty()) o.ablation = true;
     if (o.smoke) {
@@ -414,7 +414,7 @@ int main(int argc, char** argv) {
         if (o.env != "figure_eight") run_env<RingOf>("ring", traad::RingScenario{}, o.ring_teacher, o, rows);
         if (o.env != "ring") {
             traad::FigureEightScenario<traad::FigureEight> eight{traad::FigureEight{}};
-            if (o.start == "flow") eight.start = traad::FigureEightStart::flow;
+            if (o.start == "half_spacing") eight.start = traad::FigureEightStart::half_spacing;
             run_env<FigureEightOf>("figure-eight", eight, o.figure_eight_teacher, o, rows);
         }
     } catch (const std::exception& e) {

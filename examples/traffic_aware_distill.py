@@ -2,7 +2,8 @@
 """Phase 2 of docs/distillation.md from the phase-1 sweep's teachers on disk (`make reproduce-distill`).
 
     examples/traffic_aware_distill.py [--bin build/release/examples/traffic_aware_distill]
-                                      [--rl-dir out/rl] [--ring-dir out/rl_ring] [--out out/distill] [--seeds 10]
+                                      [--rl-dir out/rl] [--ring-dir out/rl_ring] [--f8-dir out/rl_figure_eight]
+                                      [--out out/distill] [--seeds 10]
                                       [--rl-bin build/release/examples/figure_eight_rl] [--ablation-dir out/ablation]
                                       [--ablation-seeds 3] [--jobs 2]
 
@@ -11,11 +12,11 @@ per run with figure_eight_rl --preset flow, the paper's gate, seeds 1 … --abla
 at a time; runs already in --ablation-dir are kept) and loaded by traffic_aware_distill
 (--ablation-dir); without it, the example trains one short in-process PPO teacher per variant.
 
-1. Picks one phase-1 teacher per environment: the figure-eight's from the sweep of
-   examples/figure_eight_rl.py (<rl-dir>/figure_eight_<algo>_d<delta>_s<seed>.eval.csv), the
-   ring's from the batched sweep of examples/ring_gradients.py (<ring-dir>/ring_desired_eq_…, the
-   FLOW-preset runs that damp the wave) or, where that sweep has not run, from <rl-dir>'s
-   ring_desired_… runs, by this rule: among the Diff* runs (δ > 0, DiffPPO or DiffTRPO) whose evaluation had no collision and
+1. Picks one phase-1 teacher per environment from the batched sweeps of
+   examples/ring_gradients.py, the FLOW-preset runs that solve the tasks: the ring's from
+   <ring-dir>/ring_desired_eq_…, the figure-eight's from <f8-dir>/figure_eight_… (FLOW's start);
+   where such a sweep has not run, from the phase-1 sweep of examples/figure_eight_rl.py in
+   <rl-dir> (ring_desired_…, figure_eight_<algo>_d<delta>_s<seed>), by this rule: among the Diff* runs (δ > 0, DiffPPO or DiffTRPO) whose evaluation had no collision and
    whose .policy.txt exists, the one with the highest evaluated mean speed of all vehicles
    relative to IDM-only traffic on the same evaluation episodes (mean_speed / idm_mean_speed of
    its .eval.csv: each run evaluates on episodes of its own seed, and on the ring the seed moves
@@ -48,7 +49,7 @@ STEM = re.compile(r"^(?P<prefix>figure_eight|ring_desired_eq|ring_desired)_(?P<a
                   r"(?P<uphill>_up)?_s(?P<seed>\d+)$")
 # Per environment: where to look for teachers, in order ((directory option, stem prefix), …), and the flag.
 ENVS = [("ring", [("ring_dir", "ring_desired_eq"), ("rl_dir", "ring_desired")], "--ring-teacher"),
-        ("figure-eight", [("rl_dir", "figure_eight")], "--figure-eight-teacher")]
+        ("figure-eight", [("f8_dir", "figure_eight"), ("rl_dir", "figure_eight")], "--figure-eight-teacher")]
 DAGGER = re.compile(r"^(?P<env>\S+) \((?P<tag>[^)]*)\): DAgger iteration (?P<it>\d+): beta (?P<beta>[0-9.]+), student drove "
                     r"(?P<share>\d+) % of (?P<steps>\d+) steps, on-policy \|f - y\| (?P<dis>[0-9.]+) m/s\^2, "
                     r"teacher-supervised (?P<sup>\d+) %")
@@ -170,6 +171,7 @@ def main():
     p.add_argument("--bin", default=os.path.join(ROOT, "build", "release", "examples", "traffic_aware_distill"))
     p.add_argument("--rl-dir", default=os.path.join(ROOT, "out", "rl"))
     p.add_argument("--ring-dir", default=os.path.join(ROOT, "out", "rl_ring"))
+    p.add_argument("--f8-dir", default=os.path.join(ROOT, "out", "rl_figure_eight"))
     p.add_argument("--out", default=os.path.join(ROOT, "out", "distill"))
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--rl-bin", help="figure_eight_rl: train the ablation's teachers at the phase-1 budget")

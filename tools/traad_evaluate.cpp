@@ -13,8 +13,8 @@
 // controlled vehicle (gating threshold +inf), as examples/figure_eight_rl.cpp's baseline does.
 // `--gate T` turns on the paper's gating (threshold T m/s²), `--safe-speed` FLOW's safe-speed
 // layer; `--horizon H` replaces the environment's horizon (ring 3000, figure-eight 1500 steps);
-// `--start flow` starts the figure-eight's episodes as FLOW does (FigureEightStart::flow; the
-// default is half a spacing off the crossing).
+// the figure-eight's episodes start as FLOW's do (FigureEightStart::flow, the default; `--start
+// half_spacing`: half a spacing off the crossing).
 //
 // The JSON object (env/episode_metrics.hpp's metrics, each the mean over the K episodes):
 //
@@ -357,7 +357,7 @@ std::string to_json(const Options& o, std::size_t horizon, const std::vector<std
     field("safety", json_string(safety));
     field("gate", o.gate ? json_number(*o.gate) : "null");
     field("horizon", std::to_string(horizon));
-    field("start", o.env == "figure_eight" ? json_string(o.start.value_or("half_spacing")) : "null");
+    field("start", o.env == "figure_eight" ? json_string(o.start.value_or("flow")) : "null");
     field("episodes", std::to_string(seeds.size()));
     field("seeds", "[" + seed_list + "]");
     field("mean_speed", json_number(c.mean_speed));
@@ -438,7 +438,7 @@ int main(int argc, char** argv) {
         } else {
             using Road = traad::FigureEight;
             traad::FigureEightScenario<Road> eight{Road{}};
-            if (o.start == "flow") eight.start = traad::FigureEightStart::flow;
+            if (o.start == "half_spacing") eight.start = traad::FigureEightStart::half_spacing;
             text = run_tool<traad::FigureEightEnv<Road>>(o, eight);
         }
         std::fputs(text.c_str(), stdout);

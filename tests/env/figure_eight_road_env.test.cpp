@@ -1,5 +1,5 @@
-// FigureEightEnv over the real figure-eight road (road/figure_eight.hpp): FLOW's defaults, a reset
-// that puts no two vehicles inside the crossing, a few hundred zero-action steps without a
+// FigureEightEnv over the real figure-eight road (road/figure_eight.hpp): FLOW's defaults and
+// start, the half-spacing start that puts no two vehicles inside the crossing, a few hundred zero-action steps without a
 // collision, finite one-step gradients, and ∂r/∂a against central differences of the reward.
 
 #include <doctest/doctest.h>
@@ -34,40 +34,45 @@ bool finite_gradients(const traad::StepResult& r) {
 
 }  // namespace
 
-TEST_CASE("FigureEightEnv<FigureEight> has FLOW's defaults and resets half a spacing off the crossing") {
+TEST_CASE("FigureEightEnv<FigureEight> has FLOW's defaults, FLOW's start among them") {
     RoadEnv env = make_road_env();
     CHECK(env.settings().vehicles == 14);
     CHECK(env.settings().horizon == 1500);
     CHECK(env.observation_size() == 28);
-    const auto& r = env.reset(7);
+    const traad::FigureEightScenario<Road> sc{Road{}};
+    CHECK(sc.start == traad::FigureEightStart::flow);
+    const auto& r = env.reset(3);
     REQUIRE(r.observation.size() == 28);
+    const auto expected = sc.road.flow_start(14, 0.0);
+    for (std::size_t i = 0; i < 14; ++i) {
+        CHECK(env.state().x[i] == expected.x[i]);
+        CHECK(r.observation[i] == 0.0);
+    }
+    // The controlled vehicle stands 63.6 m before the crossing, outside its approach zone.
+    CHECK(sc.road.conflict(env.state().x[0]).u > 60.0);
+    CHECK_FALSE(r.info.collision);
+    for (std::size_t k = 0; k < 300; ++k) REQUIRE_FALSE(env.step(0.0).info.collision);
+}
+
+TEST_CASE("FigureEightEnv<FigureEight> with the half-spacing start resets half a spacing off the crossing") {
+    traad::FigureEightScenario<Road> sc{Road{}};
+    sc.start = traad::FigureEightStart::half_spacing;
+    RoadEnv env{sc};
+    const auto& r = env.reset(7);
     const double length = env.road().length();
     CHECK(length == doctest::Approx(417.94).epsilon(1e-4));
     for (std::size_t i = 0; i < 14; ++i) {
         CHECK(r.observation[i] == 0.0);
         CHECK(r.observation[14 + i] == doctest::Approx((13.0 - static_cast<double>(i) + 0.5) / 14.0));
     }
+    CHECK(sc.road.conflict(env.state().x[0]).u < 15.0);  // 14.9 m before the crossing
     CHECK_FALSE(r.info.collision);
 }
 
-TEST_CASE("FigureEightEnv<FigureEight> with FLOW's start resets to FigureEight::flow_start; a ring cannot") {
-    traad::FigureEightScenario<Road> sc{Road{}};
-    sc.start = traad::FigureEightStart::flow;
-    RoadEnv env{sc};
-    env.reset(3);
-    const auto expected = sc.road.flow_start(14, 0.0);
-    for (std::size_t i = 0; i < 14; ++i) {
-        CHECK(env.state().x[i] == expected.x[i]);
-        CHECK(env.state().v[i] == 0.0);
-    }
-    // Not the default start: the controlled vehicle stands 63.6 m before the crossing, not 14.9 m.
-    RoadEnv half = make_road_env();
-    half.reset(3);
-    CHECK(sc.road.conflict(env.state().x[0]).u > 60.0);
-    CHECK(sc.road.conflict(half.state().x[0]).u < 15.0);
-    for (std::size_t k = 0; k < 300; ++k) REQUIRE_FALSE(env.step(0.0).info.collision);
-
+TEST_CASE("FigureEightScenario over a ring: the half-spacing start by default, FLOW's refused") {
     traad::FigureEightScenario<traad::RingRoad> ring{traad::RingRoad{417.94}};
+    CHECK(ring.start == traad::FigureEightStart::half_spacing);
+    CHECK_NOTHROW(ring.validate());
     ring.start = traad::FigureEightStart::flow;
     CHECK_THROWS_WITH_AS(ring.validate(), doctest::Contains("flow_start"), traad::InvalidArgument);
     CHECK_THROWS_AS(traad::FigureEightEnv<traad::RingRoad>{ring}, traad::InvalidArgument);
@@ -76,6 +81,7 @@ TEST_CASE("FigureEightEnv<FigureEight> with FLOW's start resets to FigureEight::
 TEST_CASE("FigureEightEnv<FigureEight>: 400 zero-action steps, no collision, finite gradients, dr/da = FD") {
     RoadEnv env = make_road_env();
     env.reset(11);
+    const double start_gap = env.state().x[0] - env.state().x[1];
     std::size_t checks = 0, reward_fd = 0;
     for (std::size_t k = 0; k < 400; ++k) {
         REQUIRE(env.running());
@@ -104,6 +110,7 @@ TEST_CASE("FigureEightEnv<FigureEight>: 400 zero-action steps, no collision, fin
     }
     CHECK(checks == 40);
     CHECK(reward_fd == checks);
-    // The humans closed up behind the standing controlled vehicle and moved.
-    CHECK(env.state().x[1] > (12.5 / 14.0) * env.road().length());
+    // The humans closed up behind the standing controlled vehicle.
+    REQUIRE(start_gap > 20.0);
+    CHECK(env.state().x[0] - env.state().x[1] < 0.5 * start_gap);
 }

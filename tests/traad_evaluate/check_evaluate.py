@@ -98,19 +98,21 @@ def good(exe, out_dir, policy):
         fail(f"--threads 2 gives another output (status {p2.returncode}):\n{p2.stdout}\nvs\n{p.stdout}")
     print(p.stdout)
 
-    # The figure-eight's start: half a spacing off the crossing by default, FLOW's with --start flow;
-    # the two runs differ (the vehicles start elsewhere).
+    # The figure-eight's start: FLOW's by default and with --start flow, half a spacing off the
+    # crossing with --start half_spacing; the default is FLOW's (the same output), the other start
+    # differs (the vehicles start elsewhere).
     eight = {}
-    for start in ("half_spacing", "flow"):
-        extra = [] if start == "half_spacing" else ["--start", "flow"]
+    for start, extra in (("flow", []), ("half_spacing", ["--start", "half_spacing"]), ("flow_explicit", ["--start", "flow"])):
         p = run(exe, ["--env", "figure_eight", "--follower-stopper", "7", "--horizon", "300", "--episodes", "1"] + extra)
         if p.returncode != 0:
             fail(f"--env figure_eight {' '.join(extra)}: exit status {p.returncode}\nstderr: {p.stderr}")
         eight[start] = check_summary(p.stdout, 1, 1000000000)
-        if eight[start]["start"] != start:
-            fail(f"start = {eight[start]['start']!r}, expected {start!r}")
+        if eight[start]["start"] != start.removesuffix("_explicit"):
+            fail(f"start = {eight[start]['start']!r}, expected {start.removesuffix('_explicit')!r}")
+    if eight["flow_explicit"] != eight["flow"]:
+        fail("--start flow differs from the default start")
     if eight["flow"]["mean_speed"] == eight["half_spacing"]["mean_speed"]:
-        fail("--start flow gives the same mean speed as the default start")
+        fail("--start half_spacing gives the same mean speed as the default start")
 
     p = run(exe, ["--env", "ring", "--policy", policy, "--gate", "0", "--horizon", "300", "--episodes", "2"])
     if p.returncode != 0:

@@ -5,11 +5,12 @@
 ///
 ///     road      a closed single-lane loop of length ℓ that crosses itself (FLOW: ring radius 30 m,
 ///               ℓ ≈ 417 m); at the crossing the road supplies a virtual leader
-///     reset     N = 14 vehicles (13 humans, vehicle 0 controlled) evenly spaced, x_i = (N − 1 − i) ℓ / N,
-///               standing; a road with `evenly_spaced(N, speed)` (`FigureEight`: half a spacing
-///               off the crossing, x_i = (N − 1 − i + ½) ℓ / N) places them itself; with
-///               `start = FigureEightStart::flow`, FLOW's own start (`FigureEight::flow_start`:
-///               ℓ/N apart from the foot of straight A, the controlled vehicle placed last)
+///     reset     N = 14 vehicles (13 humans, vehicle 0 controlled), standing: on a road with
+///               `flow_start` (`FigureEight`) FLOW's own start by default (`FigureEightStart::flow`:
+///               ℓ/N apart from the foot of straight A, the controlled vehicle placed last); with
+///               `FigureEightStart::half_spacing`, and on every other road, evenly spaced,
+///               x_i = (N − 1 − i) ℓ / N, or placed by a road with `evenly_spaced(N, speed)`
+///               (`FigureEight`: half a spacing off the crossing, x_i = (N − 1 − i + ½) ℓ / N)
 ///     episode   1500 steps of 0.1 s, no warm-up; action in [−3, 3] m/s²; human noise σ = 0.2 m/s²
 ///     observe   o = [v_0 / 30, …, v_{N−1} / 30, x̂_0 / ℓ, …, x̂_{N−1} / ℓ]  (2N = 28 values;
 ///               x̂ = x − ℓ ⌊x / ℓ⌋, the position along the loop, ∂x̂/∂x = 1)
@@ -54,7 +55,8 @@ struct FigureEightScenario {
     Road road;                          ///< the loop (the same for every episode)
     EnvSettings env = flow_settings();  ///< vehicles, time step, horizon, bounds, noise, IDM, gating
     double speed_scale = 30.0;          ///< the observation's speed scale: FLOW's speed limit, m/s
-    FigureEightStart start = FigureEightStart::half_spacing;  ///< the vehicles' places at reset
+    /// The vehicles' places at reset: FLOW's start wherever the road can place it.
+    FigureEightStart start = has_flow_start ? FigureEightStart::flow : FigureEightStart::half_spacing;
 
     /// FLOW's figure-eight settings: 14 vehicles, vehicle 0 controlled, dt = 0.1 s, no warm-up,
     /// horizon 1500, action in [−3, 3] m/s², noise 0.2 m/s².
