@@ -264,6 +264,18 @@ if(TRAAD_BUILD_EXAMPLES)
       set_tests_properties(example_${_name} PROPERTIES ENVIRONMENT "${TRAAD_SANITIZE_TEST_ENV}")
     endif()
   endforeach()
+  # ring_bptt's second environment type: desired_velocity at a fraction of the equilibrium speed
+  # plus the speed-spread term (objectives/weighted_sum.hpp).
+  add_test(NAME example_ring_bptt_spread
+    COMMAND "${CMAKE_COMMAND}"
+      "-DEXECUTABLE=$<TARGET_FILE:ring_bptt>"
+      "-DWORK_DIR=${PROJECT_BINARY_DIR}/examples/smoke/ring_bptt_spread"
+      "-DARGS=--smoke --spread-weight 0.5 --target-fraction 0.7"
+      -P "${PROJECT_SOURCE_DIR}/cmake/run_example_smoke.cmake")
+  set_tests_properties(example_ring_bptt_spread PROPERTIES LABELS example TIMEOUT 600)
+  if(TRAAD_SANITIZE)
+    set_tests_properties(example_ring_bptt_spread PROPERTIES ENVIRONMENT "${TRAAD_SANITIZE_TEST_ENV}")
+  endif()
 endif()
 
 # ---------------------------------------------------------------------------------------------

@@ -9,10 +9,11 @@
 #   make validation      as test-sumo, then regenerate docs/validation.md and its figure
 #   make test-mpi        deps (OpenMPI included), Release build, the MPI tests (ctest -L mpi: traad-sweep
 #                        and data-parallel PPO/TRPO under mpirun -n 2; docs/mpi.md)
-#   make reproduce-rl    deps, Release build, the phase-1 sweeps of docs/reproduction.md (PPO/TRPO vs
-#                        DiffPPO/DiffTRPO: figure-eight and ring, 10 seeds -> out/rl/; with FLOW's
-#                        preset the ring, 10 seeds -> out/rl_ring/, and the figure-eight, 5 seeds ->
-#                        out/rl_figure_eight/), JOBS at a time, figures and tables
+#   make reproduce-rl    deps, Release build, the phase-1 sweeps of docs/reproduction.md at FLOW's
+#                        budget (PPO/TRPO vs DiffPPO/DiffTRPO, 10 seeds: the ring -> out/rl_ring/,
+#                        the figure-eight -> out/rl_figure_eight/), JOBS at a time, figures and tables
+#   make reproduce-rl-paper  the same at the paper's budget with its δ sweep (the figure-eight,
+#                        10 seeds, and the ring, 3 seeds -> out/rl/)
 #   make reproduce-distill  deps, Release build, phase 2 of docs/distillation.md from the sweeps'
 #                        teachers in RING_DIR and F8_DIR (or RL_DIR): table, ablation, speed figures
 #   make evaluate        deps, Release build of traad-evaluate, each examples/policies/<name>.policy.txt
@@ -48,10 +49,10 @@ RING_DIR       ?= out/rl_ring
 F8_DIR         ?= out/rl_figure_eight
 
 .DEFAULT_GOAL := help
-.PHONY: help deps configure build demo test reproduce-rl reproduce-distill evaluate configure-sanitize test-sanitize test-sumo test-mpi validation configure-bench bench clean
+.PHONY: help deps configure build demo test reproduce-rl reproduce-rl-paper reproduce-distill evaluate configure-sanitize test-sanitize test-sumo test-mpi validation configure-bench bench clean
 
 help:
-	@sed -n '3,23p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,25p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -78,10 +79,13 @@ test: build
 
 reproduce-rl: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target figure_eight_rl
-	/usr/bin/python3 examples/figure_eight_rl.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS)
 	/usr/bin/python3 examples/ring_gradients.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS) --out $(RING_DIR)
-	/usr/bin/python3 examples/ring_gradients.py run --env figure_eight --seeds 5 --bin $(abspath $(BUILD))/examples/figure_eight_rl \
+	/usr/bin/python3 examples/ring_gradients.py run --env figure_eight --bin $(abspath $(BUILD))/examples/figure_eight_rl \
 	  --jobs $(JOBS) --out $(F8_DIR)
+
+reproduce-rl-paper: configure
+	$(CMAKE) --build $(BUILD) -j $(JOBS) --target figure_eight_rl
+	/usr/bin/python3 examples/figure_eight_rl.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS) --out $(RL_DIR)
 
 reproduce-distill: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target traffic_aware_distill figure_eight_rl

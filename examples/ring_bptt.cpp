@@ -16,7 +16,8 @@
 //       their ratio (how much one episode's gradient says about another's), into
 //       DIR/bptt_horizon.csv (examples/plot_ring_bptt.py draws docs/img/ring_bptt_horizon.png).
 //
-//   ring_bptt [--episodes E] [--window T] [--lr A] [--clip C] [--hidden W] [--out DIR]
+//   ring_bptt [--episodes E] [--window T] [--lr A] [--clip C] [--hidden W] [--spread-weight K]
+//             [--target-fraction F] [--out DIR]
 //       Truncated BPTT from θ₀: episodes seeded 1, 2, …, E; each is cut into windows of T steps; after
 //       each window θ takes one Adam step along ∂J_window/∂θ (its norm clipped at C) and the
 //       episode goes on from where it stands. Writes DIR/ring_bptt.curve.csv (episode, return)
@@ -24,6 +25,10 @@
 //       normalisation; with --hidden W, a tanh network 3 -> W -> W -> 1 trained the same way,
 //       its first layers initialised small so it starts near θ₀) that traad-evaluate reads:
 //           traad-evaluate --env ring --gate 0 --policy DIR/ring_bptt.policy.txt
+//       --spread-weight κ > 0 trains on desired_velocity + κ R_spread instead (minus the speed
+//       spread of the ring at each step, objectives/rewards.hpp), the quantity the evaluation's
+//       spread pools over the episode. --target-fraction f sets desired_velocity's target to
+//       f × the ring's equilibrium speed (1 by default).
 //
 // `--smoke` runs a few short episodes and horizons.
 
@@ -35,6 +40,7 @@
 #include <fstream>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -42,6 +48,7 @@
 #include <traad/env/closed_loop.hpp>
 #include <traad/env/ring_env.hpp>
 #include <traad/objectives/rewards.hpp>
+#include <traad/objectives/weighted_sum.hpp>
 #include <traad/core/random.hpp>
 #include <traad/rl/adam.hpp>
 #include <traad/rl/deterministic_policy.hpp>
@@ -50,15 +57,17 @@
 namespace {
 
 using Env = traad::RingEnv<traad::DesiredVelocity>;
+// --spread-weight κ > 0: desired_velocity + κ R_spread (objectives/weighted_sum.hpp).
+using SpreadEnv = traad::RingEnv<traad::WeightedSum<traad::DesiredVelocity, traad::SpeedSpread>>;
 
-Env make_env(bool smoke) {
+traad::RingScenario make_scenario(bool smoke) {
     traad::RingScenario sc;
     sc.env.gating = {true, 0.0};
     if (smoke) {
         sc.env.warmup_steps = 100;
         sc.env.horizon = 300;
     }
-    return Env{sc, traad::DesiredVelocity::ring_equilibrium()};
+    return sc;
 }
 
 // θ₀ = (0, 0, 0, 0.2): a = 0.2 m/s² whatever the observation (file comment).
@@ -72,6 +81,8 @@ struct Options {
     std::size_t hidden = 0;  // 0: the linear policy
     double lr = 0.01;
     double clip = 1.0;
+    double spread_weight = 0.0;  // κ of desired_velocity + κ R_spread; 0: desired_velocity alone
+    double target_fraction = 1.0;  // desired_velocity's target: this fraction of the ring's equilibrium speed
     std::string out = "out/bptt";
 };
 
@@ -93,21 +104,25 @@ Options parse(int argc, char** argv) {
         else if (arg == "--lr") o.lr = std::stod(value());
         else if (arg == "--clip") o.clip = std::stod(value());
         else if (arg == "--hidden") o.hidden = std::stoul(value());
+        else if (arg == "--spread-weight") o.spread_weight = std::stod(value());
+        else if (arg == "--target-fraction") o.target_fraction = std::stod(value());
         else if (arg == "--out") o.out = value();
         else {
-            std::fprintf(stderr, "usage: ring_bptt [--study] [--episodes E] [--window T] [--lr A] [--clip C] [--hidden W] [--out DIR] [--smoke]\n");
+            std::fprintf(stderr, "usage: ring_bptt [--study] [--episodes E] [--window T] [--lr A] [--clip C] [--hidden W] [--spread-weight K]\n"
+                         "                 [--target-fraction F] [--out DIR] [--smoke]\n");
             std::exit(2);
         }
     }
-    if (o.window == 0 || o.episodes == 0 || !(o.lr > 0) || !(o.clip > 0)) {
-        std::fprintf(stderr, "ring_bptt: --window and --episodes must be >= 1, --lr and --clip > 0\n");
+    if (o.window == 0 || o.episodes == 0 || !(o.lr > 0) || !(o.clip > 0) || !(o.spread_weight >= 0) ||
+        !std::isfinite(o.spread_weight) || !(o.target_fraction > 0) || !std::isfinite(o.target_fraction)) {
+        std::fprintf(stderr, "ring_bptt: --window and --episodes must be >= 1, --lr and --clip > 0, --spread-weight finite and >= 0, --target-fraction finite and > 0\n");
         std::exit(2);
     }
     return o;
 }
 
-void study(const Options& o) {
-    Env env = make_env(o.smoke);
+template <class Env>
+void study(const Options& o, Env env) {
     traad::ClosedLoop<Env> loop{env};
     const traad::LinearPolicy policy{initial_theta()};
     const std::vector<std::size_t> horizons =
@@ -151,8 +166,8 @@ traad::DeterministicPolicy initial_policy(std::size_t hidden) {
     return traad::DeterministicPolicy{std::move(saved)};
 }
 
-void train(const Options& o) {
-    Env env = make_env(o.smoke);
+template <class Env>
+void train(const Options& o, Env env) {
     traad::ClosedLoop<Env> loop{env};
     traad::DeterministicPolicy policy = initial_policy(o.hidden);
     const auto P = static_cast<Eigen::Index>(policy.parameter_count());
@@ -186,9 +201,13 @@ void train(const Options& o) {
 int main(int argc, char** argv) {
     const Options o = parse(argc, argv);
     std::filesystem::create_directories(o.out);
-    if (o.study)
-        study(o);
-    else
-        train(o);
+    const traad::RingScenario sc = make_scenario(o.smoke);
+    const auto des = traad::DesiredVelocity::ring_equilibrium(o.target_fraction);
+    if (o.spread_weight > 0.0) {
+        SpreadEnv env{sc, {des, traad::SpeedSpread{}, o.spread_weight}};
+        o.study ? study(o, std::move(env)) : train(o, std::move(env));
+    } else {
+        o.study ? study(o, Env{sc, des}) : train(o, Env{sc, des});
+    }
     return 0;
 }

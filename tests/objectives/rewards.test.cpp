@@ -1,5 +1,6 @@
 // Objectives: hand-computed values, every hand-derived gradient (speeds, accelerations, command,
-// previous command, action) against forward-mode duals and central differences, the kink rules,
+// previous command, action) against forward-mode duals and central differences (the speed spread
+// and weighted sums of objectives too), the kink rules,
 // FLOW's counting convention in R_mpg, the paper's weights and ablations, FLOW's ring reward on
 // the action (not the command), desired_velocity's episode hook, and input validation.
 
@@ -17,6 +18,7 @@
 #include <traad/autodiff/dual.hpp>
 #include <traad/objectives/fuel.hpp>
 #include <traad/objectives/rewards.hpp>
+#include <traad/objectives/weighted_sum.hpp>
 
 namespace {
 
@@ -32,6 +34,12 @@ static_assert(traad::Objective<traad::WaveAttenuationReward>);
 static_assert(traad::EpisodeAware<traad::DesiredVelocity>);
 static_assert(!traad::EpisodeAware<traad::WaveAttenuationReward>);
 static_assert(!traad::EpisodeAware<traad::CombinedReward<>>);
+static_assert(traad::Objective<traad::SpeedSpread>);
+static_assert(!traad::EpisodeAware<traad::SpeedSpread>);
+using SmoothDesired = traad::WeightedSum<traad::DesiredVelocity, traad::SpeedSpread>;
+static_assert(traad::Objective<SmoothDesired>);
+static_assert(traad::EpisodeAware<SmoothDesired>);
+static_assert(!traad::EpisodeAware<traad::WeightedSum<traad::MeanSpeed, traad::SpeedSpread>>);
 
 // Inputs in one flat vector: v_0..v_{N-1}, ā_0..ā_{N-1}, u_t, u_{t-1}, a_t.
 struct Inputs {
@@ -159,6 +167,9 @@ TEST_CASE("Every objective's gradient: analytic = dual = central differences") {
             auto equilibrium = traad::DesiredVelocity::ring_equilibrium();
             equilibrium.begin_episode({6.5});
             check_gradient(equilibrium, in);
+            if (n > 1) check_gradient(traad::SpeedSpread{}, in);  // one vehicle: σ = 0, the kink
+            check_gradient(SmoothDesired{equilibrium, traad::SpeedSpread{}, 0.7}, in);
+            check_gradient(traad::WeightedSum{traad::MeanSpeed{}, traad::JerkPenalty{true}, -0.25}, in);
         }
     }
     CHECK(cut > 0);  // some vehicles are excluded from R_mpg
@@ -290,6 +301,13 @@ TEST_CASE("desired_velocity at the ring's equilibrium: the episode hook sets the
     for (double bad : {0.0, -1.0, std::numeric_limits<double>::quiet_NaN()})
         CHECK_THROWS_WITH_AS(des.begin_episode({bad}), doctest::Contains("equilibrium_speed"), traad::InvalidArgument);
     CHECK(des.target() == 5.0);
+    // A fraction of the equilibrium speed.
+    auto slower = traad::DesiredVelocity::ring_equilibrium(0.8);
+    slower.begin_episode({5.0});
+    CHECK(slower.target() == doctest::Approx(4.0).epsilon(1e-15));
+    for (double bad : {0.0, -0.5, std::numeric_limits<double>::infinity()})
+        CHECK_THROWS_WITH_AS(traad::DesiredVelocity::ring_equilibrium(bad), doctest::Contains("fraction"),
+                             traad::InvalidArgument);
     // A fixed target ignores the hook.
     traad::DesiredVelocity fixed{20.0};
     CHECK_FALSE(fixed.follows_equilibrium());
@@ -315,4 +333,40 @@ TEST_CASE("Bad input and bad weights are rejected with the field named") {
     g.reset(1);
     CHECK_THROWS_WITH_AS(traad::MeanSpeed{}.add_gradient(traad::RewardInput<double>{v, a2, 0.0, 0.0}, 1.0, g),
                          doctest::Contains("gradient size"), traad::InvalidArgument);
+}
+
+TEST_CASE("R_spread: minus the speed spread, its kink at equal speeds; WeightedSum adds and forwards the hook") {
+    const std::vector<double> v{1.0, 3.0, 2.0, 2.0}, a(4, 0.0), equal{4.0, 4.0, 4.0};
+    traad::RewardGradient g;
+    // σ² = (1 + 1 + 0 + 0) / 4.
+    CHECK(traad::value_and_gradient(traad::SpeedSpread{}, traad::RewardInput<double>{v, a}, g) ==
+          doctest::Approx(-std::sqrt(0.5)).epsilon(1e-15));
+    CHECK(g.d_speed[0] == doctest::Approx(1.0 / (4.0 * std::sqrt(0.5))).epsilon(1e-15));  // slower than the mean: up
+    CHECK(g.d_speed[2] == 0.0);
+    // Equal speeds: R = 0 with zero derivative, also for duals (no NaN from sqrt at 0).
+    const std::vector<double> a3(3, 0.0);
+    CHECK(traad::value_and_gradient(traad::SpeedSpread{}, traad::RewardInput<double>{equal, a3}, g) == 0.0);
+    CHECK(g.d_speed[0] == 0.0);
+    const std::vector<D1> dv{traad::seed<1>(4.0, 0), D1(4.0), D1(4.0)}, da(3, D1(0.0));
+    const D1 r = traad::SpeedSpread{}.value(traad::RewardInput<D1>{dv, da, D1(0.0), D1(0.0)});
+    CHECK(r.v == 0.0);
+    CHECK(r.d[0] == 0.0);
+
+    // The sum: R_des + κ R_spread, value and hook.
+    SmoothDesired sum{traad::DesiredVelocity::ring_equilibrium(), traad::SpeedSpread{}, 0.5};
+    CHECK(sum.weight() == 0.5);
+    CHECK_THROWS_AS(sum.value(traad::RewardInput<double>{v, a}), std::logic_error);  // no target yet
+    sum.begin_episode({2.0});
+    CHECK(sum.first().target() == 2.0);
+    const double expected = traad::DesiredVelocity{2.0}.value(traad::RewardInput<double>{v, a}) - 0.5 * std::sqrt(0.5);
+    CHECK(sum.value(traad::RewardInput<double>{v, a}) == doctest::Approx(expected).epsilon(1e-15));
+    // A refused episode changes neither part; a bad weight is named.
+    CHECK_THROWS_WITH_AS(sum.begin_episode({-1.0}), doctest::Contains("equilibrium_speed"), traad::InvalidArgument);
+    CHECK(sum.first().target() == 2.0);
+    for (double bad : {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::quiet_NaN()})
+        CHECK_THROWS_WITH_AS((traad::WeightedSum{traad::MeanSpeed{}, traad::SpeedSpread{}, bad}), doctest::Contains("weight"),
+                             traad::InvalidArgument);
+    const std::vector<double> empty;
+    CHECK_THROWS_WITH_AS(traad::SpeedSpread{}.value(traad::RewardInput<double>{empty, empty}),
+                         doctest::Contains("at least 1 vehicle"), traad::InvalidArgument);
 }

@@ -18,6 +18,9 @@
 ///              or the ring's equilibrium speed of each episode: `DesiredVelocity::ring_equilibrium()`)
 ///     R_ring = η₂ mean(v) / v_ref − η |a_t|                           (FLOW's ring: η₂ = η = 4, v_ref = 20 m/s;
 ///              FLOW penalises the RL action, not the command SUMO applied)
+///     R_spread = −σ,  σ = √((1/N) Σ_i (v_i − v̄)²), v̄ = (1/N) Σ_i v_i    (m/s; minus the lane's speed spread
+///              at this step, what a wave-damping controller lowers; objectives/weighted_sum.hpp adds it
+///              to another objective)
 ///
 /// Gradients (w = the weight the caller accumulates with; g_v = ∂g/∂v, g_a = ∂g/∂a):
 ///
@@ -26,10 +29,11 @@
 ///     ∂J/∂u_t = sign(u_t − u_{t−1})  or  2 (u_t − u_{t−1});   ∂J/∂u_{t−1} = −∂J/∂u_t
 ///     ∂R_des/∂v_i = −(v_i − v*) / (‖v − v* 1‖ ‖v* 1‖)   where the max is active
 ///     ∂R_ring/∂v_i = η₂ / (v_ref N),   ∂R_ring/∂a_t = −η sign(a_t)
+///     ∂R_spread/∂v_i = −(v_i − v̄) / (N σ)   (the terms through v̄ sum to 0)
 ///
 /// Kinks (the library's rules): sign(0) = 0, so |·| has zero derivative at 0 (J at u_t = u_{t−1},
 /// R_ring at a_t = 0); R_des has zero gradient where the max is clipped (ties included) and where
-/// v = v* 1 exactly (the norm's kink); R_mpg inherits the fuel model's kinks (objectives/fuel.hpp)
+/// v = v* 1 exactly (the norm's kink), R_spread where all speeds are equal (σ = 0); R_mpg inherits the fuel model's kinks (objectives/fuel.hpp)
 /// and jumps where a vehicle's g crosses 0 (M changes). The gradients are exact elsewhere. The
 /// mpg gradient is in gallons throughout (the authors' code multiplied ml/s by 3785 instead of
 /// 0.000264172; traad's fuel models return gal/s directly).
@@ -291,13 +295,16 @@ public:
         detail::require_positive("DesiredVelocity", "target", target);
     }
 
-    /// v* = the IDM equilibrium speed of the uniform flow on each episode's road (the ring's
-    /// length is drawn per episode), set by `begin_episode` at every `TrafficEnv::reset`. Until
-    /// the first reset there is no target: `value` and `add_gradient` throw std::logic_error.
-    static DesiredVelocity ring_equilibrium() {
+    /// v* = f × the IDM equilibrium speed of the uniform flow on each episode's road (the ring's
+    /// length is drawn per episode; f = `fraction`, 1 by default), set by `begin_episode` at every
+    /// `TrafficEnv::reset`. Until the first reset there is no target: `value` and `add_gradient`
+    /// throw std::logic_error. Throws InvalidArgument unless f is finite and > 0.
+    static DesiredVelocity ring_equilibrium(double fraction = 1.0) {
+        detail::require_positive("DesiredVelocity::ring_equilibrium", "fraction", fraction);
         DesiredVelocity r;
         r.target_ = std::numeric_limits<double>::quiet_NaN();
         r.follows_equilibrium_ = true;
+        r.fraction_ = fraction;
         return r;
     }
 
@@ -306,14 +313,14 @@ public:
     /// The target follows each episode's equilibrium speed (`ring_equilibrium()`).
     bool follows_equilibrium() const noexcept { return follows_equilibrium_; }
 
-    /// The episode hook: with `ring_equilibrium()`, v* = start.equilibrium_speed; throws
+    /// The episode hook: with `ring_equilibrium(f)`, v* = f × start.equilibrium_speed; throws
     /// InvalidArgument (nothing changes) unless that is finite and > 0 (a road with a length on
     /// which the uniform flow moves). A fixed target ignores it.
     void begin_episode(const EpisodeStart& start) {
         if (!follows_equilibrium_) return;
         detail::require_positive("DesiredVelocity::ring_equilibrium", "equilibrium_speed (the target of the episode)",
                                  start.equilibrium_speed);
-        target_ = start.equilibrium_speed;
+        target_ = fraction_ * start.equilibrium_speed;
     }
 
     template <class S>
@@ -353,6 +360,38 @@ private:
 
     double target_;
     bool follows_equilibrium_ = false;
+    double fraction_ = 1.0;  // f of ring_equilibrium(f)
+};
+
+/// R_spread: minus the speed spread σ of the lane at this step, m/s (file comment).
+struct SpeedSpread {
+    template <class S>
+    S value(const RewardInput<S>& in) const {
+        detail::check_reward_input("SpeedSpread", in);
+        using std::sqrt;
+        const double n = static_cast<double>(in.speed.size());
+        S mean{};
+        for (const S& v : in.speed) mean += v;
+        mean /= n;
+        S sq{};
+        for (const S& v : in.speed) sq += (v - mean) * (v - mean);
+        return value_of(sq) > 0.0 ? S(-sqrt(sq / n)) : S(0.0);  // σ's kink at equal speeds: zero derivative
+    }
+    double add_gradient(const RewardInput<double>& in, double weight, RewardGradient& g) const {
+        detail::check_reward_input("SpeedSpread", in);
+        detail::check_gradient_size("SpeedSpread", g, in.speed.size());
+        const double n = static_cast<double>(in.speed.size());
+        double mean = 0.0;
+        for (double v : in.speed) mean += v;
+        mean /= n;
+        double sq = 0.0;
+        for (double v : in.speed) sq += (v - mean) * (v - mean);
+        if (!(sq > 0.0)) return 0.0;
+        const double sigma = std::sqrt(sq / n);
+        const double f = -weight / (n * sigma);
+        for (std::size_t i = 0; i < in.speed.size(); ++i) g.d_speed[i] += f * (in.speed[i] - mean);
+        return -sigma;
+    }
 };
 
 /// FLOW's reward on the ring (WaveAttenuationEnv): η₂ mean(v) / v_ref − η |a_t|, a_t the policy's
