@@ -219,7 +219,8 @@ void bind_envs(py::module_& m) {
             return traad::RingEnv<traad::DesiredVelocity>{std::move(sc), traad::DesiredVelocity::ring_equilibrium()};
         });
     bind_env<traad::FigureEightEnv<traad::FigureEight>, traad::FigureEightScenario<traad::FigureEight>>(
-        m, "FigureEightEnv", "FLOW's figure-eight: 13 noisy IDM humans + 1 controlled vehicle, desired_velocity");
+        m, "FigureEightEnv",
+        "FLOW's figure-eight from FLOW's start: 13 noisy IDM humans + 1 controlled vehicle, desired_velocity");
     bind_env<traad::LaneEnv<>, traad::LaneScenario>(
         m, "LaneEnv", "An open lane behind a prescribed leader: 9 IDM humans + 1 controlled vehicle");
 }
