@@ -12,7 +12,9 @@
 #   make reproduce-rl    deps, Release build, the phase-1 sweeps of docs/reproduction.md at FLOW's
 #                        budget (PPO/TRPO vs DiffPPO/DiffTRPO, 10 seeds: the ring -> out/rl_ring/,
 #                        the figure-eight -> out/rl_figure_eight/), JOBS at a time, figures and tables
-#   make reproduce-rl-paper  the same at the paper's budget with its δ sweep (the figure-eight,
+#   make reproduce-rl-deltas  the figure-eight's δ sweep at FLOW's budget (DiffPPO/DiffTRPO at
+#                        three δ each, 10 seeds -> out/rl_figure_eight/)
+#   make reproduce-rl-paper  the phase-1 sweep at the paper's budget with its δ sweep (the figure-eight,
 #                        10 seeds, and the ring, 3 seeds -> out/rl/)
 #   make reproduce-distill  deps, Release build, phase 2 of docs/distillation.md from the sweeps'
 #                        teachers in RING_DIR and F8_DIR (or RL_DIR): table, ablation, speed figures
@@ -49,10 +51,10 @@ RING_DIR       ?= out/rl_ring
 F8_DIR         ?= out/rl_figure_eight
 
 .DEFAULT_GOAL := help
-.PHONY: help deps configure build demo test reproduce-rl reproduce-rl-paper reproduce-distill evaluate configure-sanitize test-sanitize test-sumo test-mpi validation configure-bench bench clean
+.PHONY: help deps configure build demo test reproduce-rl reproduce-rl-deltas reproduce-rl-paper reproduce-distill evaluate configure-sanitize test-sanitize test-sumo test-mpi validation configure-bench bench clean
 
 help:
-	@sed -n '3,25p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
+	@sed -n '3,27p' $(firstword $(MAKEFILE_LIST)) | sed 's/^# \{0,1\}//'
 
 deps:
 	./scripts/install-deps.sh
@@ -81,6 +83,11 @@ reproduce-rl: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target figure_eight_rl
 	/usr/bin/python3 examples/ring_gradients.py run --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS) --out $(RING_DIR)
 	/usr/bin/python3 examples/ring_gradients.py run --env figure_eight --bin $(abspath $(BUILD))/examples/figure_eight_rl \
+	  --jobs $(JOBS) --out $(F8_DIR)
+
+reproduce-rl-deltas: configure
+	$(CMAKE) --build $(BUILD) -j $(JOBS) --target figure_eight_rl
+	/usr/bin/python3 examples/ring_gradients.py run --env figure_eight --delta-sweep --bin $(abspath $(BUILD))/examples/figure_eight_rl \
 	  --jobs $(JOBS) --out $(F8_DIR)
 
 reproduce-rl-paper: configure
