@@ -43,6 +43,7 @@
 #include "traad/models/sumo_idm.hpp"
 #include "traad/objectives/fuel.hpp"
 #include "traad/objectives/rewards.hpp"
+#include "traad/objectives/weighted_sum.hpp"
 #include "traad/road/figure_eight.hpp"
 #include "traad/road/leaders.hpp"
 #include "traad/road/open_lane.hpp"
