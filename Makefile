@@ -12,8 +12,8 @@
 #   make reproduce-rl    deps, Release build, the phase-1 sweeps of docs/reproduction.md at FLOW's
 #                        budget (PPO/TRPO vs DiffPPO/DiffTRPO, 10 seeds: the ring -> out/rl_ring/,
 #                        the figure-eight -> out/rl_figure_eight/), JOBS at a time, figures and tables
-#   make reproduce-rl-deltas  the figure-eight's δ sweep at FLOW's budget (DiffPPO/DiffTRPO at
-#                        three δ each, 10 seeds -> out/rl_figure_eight/)
+#   make reproduce-rl-deltas  the δ sweeps at FLOW's budget (DiffPPO/DiffTRPO at three δ each,
+#                        10 seeds: the ring -> out/rl_ring/, the figure-eight -> out/rl_figure_eight/)
 #   make reproduce-rl-paper  the phase-1 sweep at the paper's budget with its δ sweep (the figure-eight,
 #                        10 seeds, and the ring, 3 seeds -> out/rl/)
 #   make reproduce-distill  deps, Release build, phase 2 of docs/distillation.md from the sweeps'
@@ -87,6 +87,8 @@ reproduce-rl: configure
 
 reproduce-rl-deltas: configure
 	$(CMAKE) --build $(BUILD) -j $(JOBS) --target figure_eight_rl
+	/usr/bin/python3 examples/ring_gradients.py run --delta-sweep --bin $(abspath $(BUILD))/examples/figure_eight_rl --jobs $(JOBS) \
+	  --out $(RING_DIR)
 	/usr/bin/python3 examples/ring_gradients.py run --env figure_eight --delta-sweep --bin $(abspath $(BUILD))/examples/figure_eight_rl \
 	  --jobs $(JOBS) --out $(F8_DIR)
 
