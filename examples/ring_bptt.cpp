@@ -40,7 +40,6 @@
 #include <fstream>
 #include <string>
 #include <string_view>
-#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -204,8 +203,8 @@ int main(int argc, char** argv) {
     const traad::RingScenario sc = make_scenario(o.smoke);
     const auto des = traad::DesiredVelocity::ring_equilibrium(o.target_fraction);
     if (o.spread_weight > 0.0) {
-        SpreadEnv env{sc, {des, traad::SpeedSpread{}, o.spread_weight}};
-        o.study ? study(o, std::move(env)) : train(o, std::move(env));
+        const traad::WeightedSum<traad::DesiredVelocity, traad::SpeedSpread> reward{des, traad::SpeedSpread{}, o.spread_weight};
+        o.study ? study(o, SpreadEnv{sc, reward}) : train(o, SpreadEnv{sc, reward});
     } else {
         o.study ? study(o, Env{sc, des}) : train(o, Env{sc, des});
     }

@@ -367,30 +367,33 @@ private:
 struct SpeedSpread {
     template <class S>
     S value(const RewardInput<S>& in) const {
-        detail::check_reward_input("SpeedSpread", in);
         using std::sqrt;
+        const auto [mean, sq] = moments(in);
         const double n = static_cast<double>(in.speed.size());
-        S mean{};
-        for (const S& v : in.speed) mean += v;
-        mean /= n;
-        S sq{};
-        for (const S& v : in.speed) sq += (v - mean) * (v - mean);
         return value_of(sq) > 0.0 ? S(-sqrt(sq / n)) : S(0.0);  // σ's kink at equal speeds: zero derivative
     }
     double add_gradient(const RewardInput<double>& in, double weight, RewardGradient& g) const {
-        detail::check_reward_input("SpeedSpread", in);
+        const auto [mean, sq] = moments(in);
         detail::check_gradient_size("SpeedSpread", g, in.speed.size());
-        const double n = static_cast<double>(in.speed.size());
-        double mean = 0.0;
-        for (double v : in.speed) mean += v;
-        mean /= n;
-        double sq = 0.0;
-        for (double v : in.speed) sq += (v - mean) * (v - mean);
         if (!(sq > 0.0)) return 0.0;
+        const double n = static_cast<double>(in.speed.size());
         const double sigma = std::sqrt(sq / n);
         const double f = -weight / (n * sigma);
         for (std::size_t i = 0; i < in.speed.size(); ++i) g.d_speed[i] += f * (in.speed[i] - mean);
         return -sigma;
+    }
+
+private:
+    // v̄ and Σ_i (v_i − v̄)², after checking the input.
+    template <class S>
+    static std::pair<S, S> moments(const RewardInput<S>& in) {
+        detail::check_reward_input("SpeedSpread", in);
+        S mean{};
+        for (const S& v : in.speed) mean += v;
+        mean /= static_cast<double>(in.speed.size());
+        S sq{};
+        for (const S& v : in.speed) sq += (v - mean) * (v - mean);
+        return {mean, sq};
     }
 };
 
