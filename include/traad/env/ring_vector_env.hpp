@@ -240,13 +240,15 @@ private:
         });
     }
 
-    // Environment b's new leaders and its collision and finiteness check: the first vehicle
-    // whose gap is <= 0, or n_ for none. Throws NumericalError for a non-finite state.
+    // Environment b's collision and finiteness check on its new leaders (`update_leaders` of
+    // the whole slice first, so that this pass does not load spacings its own stores are still
+    // writing: a 512-bit load across them waits for the stores to retire, and that stall was a
+    // quarter of the step on 2 threads): the first vehicle whose gap is <= 0, or n_ for none.
+    // Throws NumericalError for a non-finite state.
     std::size_t check_row(Workspace& w, std::size_t b) {
         const double* const x = row(w.x, w, b);
         const double* const v = row(w.v, w, b);
         const double* const spacing = row(w.spacing, w, b);
-        w.roads[b - w.first].spacings(n_, x, v, row(w.spacing, w, b), row(w.v_lead, w, b));
         const double length = settings_.idm.length;
         // One branch-free pass over the row (|x| <= max is false for ±∞ and NaN, and vectorises
         // where std::isfinite does not); the vehicle is looked for only when one fails.
@@ -297,6 +299,7 @@ private:
         for (std::size_t k = 0; k < settings_.warmup_steps; ++k) {
             draw_noise(w, first, last);
             advance(w, first, last, /*expert_drives=*/true);
+            update_leaders(w, first, last);
             for (std::size_t b = first; b < last; ++b) {
                 const std::size_t l = b - w.first;
                 const std::size_t collision = check_row(w, b);
@@ -402,6 +405,7 @@ private:
         const double dt = settings_.dt;
         draw_noise(w, first, last);
         advance(w, first, last, /*expert_drives=*/false);
+        update_leaders(w, first, last);
         for (std::size_t b = first; b < last; ++b) {
             const std::size_t l = b - w.first;
             const std::size_t collision = check_row(w, b);
