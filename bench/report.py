@@ -417,7 +417,10 @@ def env_section(env_path: pathlib.Path, traci_path: pathlib.Path) -> list[str]:
                 f"({1e9 / cpu[single]:.3g} steps per CPU second, resets outside the timer): "
                 f"{rate[soa[1]] * cpu[single] / 1e9:.2f}x on one thread{like_for_like} (target 1.5x per core); "
                 f"on two threads {rate[soa[2]]:.3g} ring steps/s of wall "
-                f"time (target 5e6), {rate[soa[2]] / rate[soa[1]]:.2f}x one thread's."]
+                f"time (target 5e6), {rate[soa[2]] / rate[soa[1]]:.2f}x one thread's, so per core "
+                f"{rate[soa[2]] / 2 * cpu[single] / 1e9:.2f}x the `RingEnv` stepped alone"
+                + (f" and {rate[soa[2]] / 2 * cpu[with_resets] / 1e9:.2f}x the same with its resets"
+                   if with_resets in cpu else "") + "."]
     if traci_path.exists():
         traci = json.loads(traci_path.read_text())
         tctx = traci["context"]
