@@ -316,6 +316,17 @@ TEST_CASE_TEMPLATE("dual: arithmetic expansions, all operators and operand order
         CHECK(sx_div.d[i] == approx(-s * u(i) / (a * a)));
     }
 
+    // The reciprocal (s = 1, its own branch: (1/a)² instead of (1/a)/a): the value's bits, and
+    // the derivative −u/a² (an int 1 and a double 1 alike).
+    const D recip = 1.0 / x, recip_int = 1 / x;
+    CHECK(recip.v == 1.0 / a);
+    CHECK(recip_int.v == 1.0 / a);
+    for (std::size_t i = 0; i < std::size_t(K); ++i) {
+        CAPTURE(i);
+        CHECK(recip.d[i] == approx(-u(i) / (a * a)));
+        CHECK(recip_int.d[i] == recip.d[i]);
+    }
+
     // int literals go through T
     const D xi_mul = x * 2, ix_mul = 2 * x, xi_add = x + 1, ix_add = 1 + x;
     const D xi_sub = x - 1, ix_sub = 1 - x, xi_div = x / 2, ix_div = 2 / x;

@@ -380,12 +380,18 @@ constexpr Dual<T, K> operator/(const Dual<T, K>& x, const S& s) {
     return r;
 }
 
-// s / (b + wε) = s/b - (s/b)(w/b) ε
+// s / (b + wε) = s/b - (s/b)(w/b) ε. For s = 1 (a reciprocal, as `1.0 / gap` in every
+// car-following model) the factor s/b · 1/b is (1/b)², one division instead of two once the
+// literal 1 is inlined: the value keeps its bits, the derivative may differ from −(s/b)/b in
+// the last place (bench/limits, ColouredDual: the divisions bound the dual IDM kernel).
 template <class T, int K, detail::dual_scalar_operand<T> S>
 constexpr Dual<T, K> operator/(const S& s, const Dual<T, K>& y) {
     Dual<T, K> r;
-    r.v = detail::dual_lower<T>(s) / y.v;
-    const T f = -r.v / y.v;
+    const auto& c = detail::dual_lower<T>(s);
+    r.v = c / y.v;
+    T f;
+    if constexpr (std::is_arithmetic_v<T>) f = c == T(1) ? -(r.v * r.v) : -r.v / y.v;
+    else f = -r.v / y.v;
     for (std::size_t i = 0; i < std::size_t(K); ++i) r.d[i] = f * y.d[i];
     return r;
 }

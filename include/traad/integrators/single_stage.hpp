@@ -580,7 +580,10 @@ private:
         chain_rows(kernel, n, t, dt, x, v, front, JacobianRows(J, x_out, v_out));
         int* leader = J.leader.data();
         leader[0] = front.index;
-        for (std::size_t i = 1; i < n; ++i) leader[i] = static_cast<int>(i - 1);
+        // An int counter: the loop then fills 16 indices per AVX-512 store (with a size_t one,
+        // GCC narrows 8 at a time; 12 % of an N = 64 step Jacobian, bench/limits).
+        const int count = static_cast<int>(n);
+        for (int i = 1; i < count; ++i) leader[i] = i - 1;
     }
 
     double dt_;
