@@ -199,6 +199,10 @@ public:
         if (!(std::isfinite(delta) && delta >= 1.0)) detail::throw_invalid(ctx, "delta", delta, "a finite value >= 1");
         detail::require_positive(ctx, "min_gap (s0)", value_of(p.min_gap));
         detail::require_positive(ctx, "length (l)", value_of(p.length));
+        using std::sqrt;
+        inv_v0_ = 1.0 / p_.desired_speed;
+        c_ = 1.0 / (2.0 * sqrt(p_.max_acceleration * p_.comfortable_deceleration));
+        if constexpr (std::is_arithmetic_v<T>) exponent_ = detail::integral_exponent(p_.delta);
     }
 
     const Parameters& parameters() const noexcept { return p_; }
@@ -257,7 +261,7 @@ private:
     template <bool Floor, class F>
     decltype(auto) with_exponent(F&& f) const {
         if constexpr (std::is_arithmetic_v<T>) {
-            const int n = detail::integral_exponent(p_.delta);
+            const int n = exponent_;
             if (n == 4) return f(kernel<4, Floor>(n));
             if (n == 2) return f(kernel<2, Floor>(n));
             if (n > 0) return f(kernel<0, Floor>(n));
@@ -268,20 +272,16 @@ private:
 
     template <int Exp, bool Floor>
     detail::IdmKernel<T, Exp, Floor> kernel(int n) const {
-        using std::sqrt;
-        return {p_.desired_speed,
-                1.0 / p_.desired_speed,
-                p_.time_headway,
-                p_.max_acceleration,
-                p_.comfortable_deceleration,
-                p_.delta,
-                p_.min_gap,
-                p_.length,
-                1.0 / (2.0 * sqrt(p_.max_acceleration * p_.comfortable_deceleration)),
-                n};
+        return {p_.desired_speed, inv_v0_,    p_.time_headway, p_.max_acceleration, p_.comfortable_deceleration,
+                p_.delta,         p_.min_gap, p_.length,       c_,                  n};
     }
 
     Parameters p_;
+    // Computed once (the parameters never change): each kernel call otherwise began with a
+    // square root and two divisions on its critical path (bench/limits at N = 64).
+    T inv_v0_{};         // 1/v0
+    T c_{};              // 1/(2√(ab))
+    int exponent_ = 0;  // δ when it is an integer in [1, 64] and T is arithmetic, else 0
 };
 
 }  // namespace traad
