@@ -289,6 +289,35 @@ TEST_CASE("ColouredDual reused across rings and lanes: the arrays path gives the
             CHECK((J.to_dense() - J_analytic.to_dense()).cwiseAbs().maxCoeff() <= 1e-12 * scale);
         }
     }
+    SUBCASE("a Jacobian full of another step's entries: the leader blocks without a leader are zeroed") {
+        // The arrays path writes every block entry itself (no `prepare` pass): a vehicle with no
+        // leader (the lane's front) or itself as leader (a ring of one) must come out 0 there.
+        for (const Case c : {Case{9, false, 31}, Case{1, true, 32}, Case{1, false, 33}}) {
+            CAPTURE(c.n);
+            auto sc = traad::test::random_scenario(c.n, c.seed);
+            StepJacobian<double> J, J_fresh;
+            J.resize(c.n);
+            for (auto* a : {&J.vx, &J.vv, &J.lvx, &J.lvv}) std::fill(a->begin(), a->end(), 7.0);
+            const auto rows = J.position_rows();
+            std::fill_n(rows.lxx, c.n, 7.0);
+            std::fill_n(rows.lxv, c.n, 7.0);
+            TrafficState<double> next, next_fresh;
+            if (c.ring) {
+                const traad::RingRoad ring{sc.ring_length};
+                traad::step(idm, ring, euler, sc.state, 3.0, next, J, reused);
+                traad::step(idm, ring, euler, sc.state, 3.0, next_fresh, J_fresh, traad::jacobian::ColouredDual{});
+            } else {
+                const traad::OpenLane lane{};
+                traad::step(idm, lane, euler, sc.state, 3.0, next, J, reused);
+                traad::step(idm, lane, euler, sc.state, 3.0, next_fresh, J_fresh, traad::jacobian::ColouredDual{});
+            }
+            CHECK(J.leader_xx(0) == 0.0);
+            CHECK(J.leader_xv(0) == 0.0);
+            CHECK(J.lvx[0] == 0.0);
+            CHECK(J.lvv[0] == 0.0);
+            CHECK(J.to_dense() == J_fresh.to_dense());
+        }
+    }
     SUBCASE("after another road's leader graph with the same front leader, the ring's own") {
         auto sc = traad::test::random_scenario(8, 23);
         const traad::RingRoad ring{sc.ring_length};

@@ -93,15 +93,18 @@ void dual_pass(const Model& model, const Road& road, const Integrator& integrato
     }
 }
 
-// Sizes J, copies the leader indices and zeroes the leader blocks that no pass writes.
+// Sizes J and copies the leader indices.
+inline void size_with_leaders(StepJacobian<double>& J, const std::vector<int>& leader) {
+    J.resize(leader.size());
+    std::copy(leader.begin(), leader.end(), J.leader.begin());
+}
+
+// `size_with_leaders`, and zeroes the leader blocks that no pass writes.
 inline void prepare(StepJacobian<double>& J, const std::vector<int>& leader) {
-    const std::size_t n = leader.size();
-    J.resize(n);
+    size_with_leaders(J, leader);
     const auto rows = J.position_rows();
-    for (std::size_t i = 0; i < n; ++i) {
-        J.leader[i] = leader[i];
+    for (std::size_t i = 0; i < leader.size(); ++i)
         if (leader[i] < 0 || static_cast<std::size_t>(leader[i]) == i) rows.lxx[i] = rows.lxv[i] = J.lvx[i] = J.lvv[i] = 0.0;
-    }
 }
 
 template <int K>
@@ -206,15 +209,17 @@ public:
     void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
                     double t, TrafficState<double>& out, StepJacobian<double>& J) {
         leader_graph(road, in, t);
-        detail::prepare(J, probe_.index);
         if constexpr (requires { integrator.advance(model, road, arrays4_.in, t, arrays4_.out); }) {
             // A chain road's leader graph is a path or a cycle: 2 colours, 3 for an odd cycle.
+            // The pass writes every entry of every block (zeros included): no `prepare`.
+            detail::size_with_leaders(J, probe_.index);
             assert(colouring_.count() <= 3);
             if (colouring_.count() <= 2)
                 run_arrays(arrays4_, model, road, integrator, in, t, out, J);
             else
                 run_arrays(arrays6_, model, road, integrator, in, t, out, J);
         } else {
+            detail::prepare(J, probe_.index);
             if (colouring_.count() <= 2)
                 run(buffers4_, model, road, integrator, in, t, out, J);
             else
@@ -302,7 +307,7 @@ private:
         }
         integrator.advance(model, road, b.in, t, b.out);
         // Row block i: its own columns in the directions of c(i), its leader's in those of c(L(i))
-        // (zero without a leader in the state, or with itself as leader: `prepare`'s zeros).
+        // (zero without a leader in the state, or with itself as leader: no colour matches −1).
         const auto rows = J.position_rows();
         const int* leader_colour = b.leader_colour.data();
         const DualArrayState<K>& d = b.out;
