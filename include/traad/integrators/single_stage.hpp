@@ -252,6 +252,27 @@ public:
         });
     }
 
+    /// The same step of a `DualArrayState` on a chain road, each vehicle's new duals handed to
+    /// `sink(i, x'_i, v'_i)` instead of stored (vehicles N − 1 … 1, then 0, as `advance`
+    /// stores them): jacobian::ColouredDual takes its Jacobian blocks from them inside the
+    /// vehicle loop, rather than from K derivative rows written and read back. The sink is
+    /// inlined into the loop; for the loop to vectorise it must not branch (select by masks,
+    /// not `?:`) and should load 8-byte elements only.
+    template <class Model, ChainRoad Road, int K, class Sink>
+        requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
+    void advance_into(const Model& model, const Road& road, const DualArrayState<K>& in, double t,
+                      const Sink sink) const {
+        static_assert(std::is_same_v<typename Model::Scalar, double>,
+                      "a DualArrayState carries the state's directions only: the model's parameters must be double");
+        require_consistent_sizes(in, "advance_into: in");
+        detail::check_model_state(model, in, Scheme::name);
+        const std::size_t n = in.size();
+        if (n == 0) return;
+        detail::with_step_kernel(model, dt_, [&](const auto kernel) TRAAD_FLATTEN {
+            each_vehicle_of_chain(*this, kernel, in, t, road.front_leader(in, t), sink);
+        });
+    }
+
     /// One step and its hand-derived step Jacobian (and, if `params` is given, ∂(x', v')/∂θ).
     template <class Model, class Road>
         requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
@@ -419,20 +440,30 @@ private:
         }
         const FrontLeader<S> front = road.front_leader(in, t);  // before `out` is written
         out.resize(n);
-        auto&& x = detail::elements(in.x);  // auto&&: a DualArrays is referred to, not copied
-        auto&& v = detail::elements(in.v);
-        auto&& x_out = detail::elements(out.x);
+        auto&& x_out = detail::elements(out.x);  // auto&&: a DualArrays is referred to, not copied
         auto&& v_out = detail::elements(out.v);
+        each_vehicle_of_chain(g, kernel, in, t, front, [&](std::size_t i, const S& x_next, const S& v_next) {
+            detail::store(x_out, i, x_next);
+            detail::store(v_out, i, v_next);
+        });
+    }
+    // The loop of `each_vehicle_of_chain` for n = in.size() >= 1, each vehicle's new position
+    // and speed handed to sink(i, x'_i, v'_i).
+    template <class Kernel, class State, class Sink>
+    static void each_vehicle_of_chain(const SingleStage g, const Kernel kernel, const State& in, double t,
+                                      const FrontLeader<state_scalar_t<State>>& front, const Sink& sink) {
+        using S = state_scalar_t<State>;
+        const std::size_t n = in.size();
+        auto&& x = detail::elements(in.x);
+        auto&& v = detail::elements(in.v);
         TRAAD_NO_LOOP_CARRIED_DEPENDENCE
         for (std::size_t j = 1; j < n; ++j) {
             const std::size_t i = n - j;
             const auto next = g.vehicle_step(kernel, S(x[i]), S(v[i]), S(x[i - 1] - x[i]), S(v[i - 1]), VehicleContext{t, i});
-            detail::store(x_out, i, next.x);
-            detail::store(v_out, i, next.v);
+            sink(i, next.x, next.v);
         }
         const auto first = g.vehicle_step(kernel, S(x[0]), S(v[0]), front.spacing, front.v_lead, VehicleContext{t, 0});
-        detail::store(x_out, 0, first.x);
-        detail::store(v_out, 0, first.v);
+        sink(0, first.x, first.v);
     }
 
     // The map kernel's batched speeds, a block at a time, then the scheme's update: a block's

@@ -25,11 +25,13 @@
 /// as a black box of the state, which is what a generic AD tool does.
 
 #include <algorithm>
+#include <bit>
 #include <cassert>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "traad/autodiff/dual.hpp"
@@ -115,11 +117,24 @@ struct DualBuffers {
 
 template <int K>
 struct DualArrayBuffers {
-    DualArrayState<K> in, out;
-    std::vector<int> leader_colour;       // c(L(i)), −1 without a leader in the state
+    DualArrayState<K> in;
+    // c(i) and c(L(i)) (−1 without a leader in the state, or with itself as leader), as 8-byte
+    // integers: the vehicle loop that reads them vectorises only with 8-byte elements.
+    std::vector<std::int64_t> own_colour, leader_colour;
     std::uint64_t seeded_generation = 0;  // the colouring these and `in`'s seeds are for (0: none)
     std::size_t seeded_size = 0;
 };
+
+// A sink of `advance_into` that keeps nothing: what the requirement on the integrator names.
+template <int K>
+inline constexpr auto ignore_vehicle = [](std::size_t, const traad::Dual<double, K>&, const traad::Dual<double, K>&) {};
+
+// `mask ? a : b` for a mask of all ones or all zeros, by bits: no branch in a vehicle loop (GCC
+// turns two `?:` on one condition into a branch there, and the loop stays scalar).
+inline double select_bits(std::uint64_t mask, double a, double b) noexcept {
+    return std::bit_cast<double>((std::bit_cast<std::uint64_t>(a) & mask) | (std::bit_cast<std::uint64_t>(b) & ~mask));
+}
+inline std::uint64_t mask_of(bool condition) noexcept { return std::uint64_t{0} - std::uint64_t{condition}; }
 
 }  // namespace detail
 
@@ -209,7 +224,7 @@ public:
     void operator()(const Model& model, const Road& road, const Integrator& integrator, const TrafficState<double>& in,
                     double t, TrafficState<double>& out, StepJacobian<double>& J) {
         leader_graph(road, in, t);
-        if constexpr (requires { integrator.advance(model, road, arrays4_.in, t, arrays4_.out); }) {
+        if constexpr (requires { integrator.advance_into(model, road, arrays4_.in, t, detail::ignore_vehicle<4>); }) {
             // A chain road's leader graph is a path or a cycle: 2 colours, 3 for an odd cycle.
             // The pass writes every entry of every block (zeros included): no `prepare`.
             detail::size_with_leaders(J, probe_.index);
@@ -290,6 +305,7 @@ private:
         const int* leader = probe_.index.data();
         if (b.seeded_generation != colouring_.generation() || b.seeded_size != n) {
             // And the colour of each vehicle's leader in the state (−1: none, or itself).
+            b.own_colour.assign(colour, colour + n);
             b.leader_colour.resize(n);
             for (std::size_t i = 0; i < n; ++i) {
                 const int l = leader[i];
@@ -305,40 +321,52 @@ private:
             b.seeded_generation = colouring_.generation();
             b.seeded_size = n;
         }
-        integrator.advance(model, road, b.in, t, b.out);
         // Row block i: its own columns in the directions of c(i), its leader's in those of c(L(i))
-        // (zero without a leader in the state, or with itself as leader: no colour matches −1).
+        // (zero without a leader in the state, or with itself as leader: no colour matches −1),
+        // taken from each vehicle's new duals inside the step's vehicle loop, where `out` is
+        // written too (the loop reads only b.in, so `out` may be `in`).
+        out.resize(n);
+        double* const x_out = out.x.data();
+        double* const v_out = out.v.data();
         const auto rows = J.position_rows();
-        const int* leader_colour = b.leader_colour.data();
-        const DualArrayState<K>& d = b.out;
-        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-        for (std::size_t i = 0; i < n; ++i) {
-            const int own = colour[i], lead = leader_colour[i];
-            double xx = 0.0, xv = 0.0, vx = 0.0, vv = 0.0, lxx = 0.0, lxv = 0.0, lvx = 0.0, lvv = 0.0;
-            for (int c = 0; c < colours; ++c) {
-                const double dxx = d.x.derivative(2 * c)[i], dxv = d.x.derivative(2 * c + 1)[i];
-                const double dvx = d.v.derivative(2 * c)[i], dvv = d.v.derivative(2 * c + 1)[i];
-                xx = own == c ? dxx : xx;
-                xv = own == c ? dxv : xv;
-                vx = own == c ? dvx : vx;
-                vv = own == c ? dvv : vv;
-                lxx = lead == c ? dxx : lxx;
-                lxv = lead == c ? dxv : lxv;
-                lvx = lead == c ? dvx : lvx;
-                lvv = lead == c ? dvv : lvv;
-            }
+        double* const vx = J.vx.data();
+        double* const vv = J.vv.data();
+        double* const lvx = J.lvx.data();
+        double* const lvv = J.lvv.data();
+        const std::int64_t* const own_colour = b.own_colour.data();
+        const std::int64_t* const leader_colour = b.leader_colour.data();
+        using D = traad::Dual<double, K>;
+        integrator.advance_into(model, road, b.in, t, [=](std::size_t i, const D& x_next, const D& v_next) {
+            const std::int64_t own = own_colour[i], lead = leader_colour[i];
+            double xx = 0.0, xv = 0.0, dvx = 0.0, dvv = 0.0, lxx = 0.0, lxv = 0.0, ldvx = 0.0, ldvv = 0.0;
+            // Colour by colour, unrolled at compile time (a loop here keeps GCC from
+            // vectorising the vehicle loop around it).
+            const auto pick = [&]<int c>(std::integral_constant<int, c>) {
+                constexpr auto x_dir = static_cast<std::size_t>(2 * c), v_dir = x_dir + 1;
+                const std::uint64_t is_own = detail::mask_of(own == c), is_lead = detail::mask_of(lead == c);
+                xx = detail::select_bits(is_own, x_next.d[x_dir], xx);
+                xv = detail::select_bits(is_own, x_next.d[v_dir], xv);
+                dvx = detail::select_bits(is_own, v_next.d[x_dir], dvx);
+                dvv = detail::select_bits(is_own, v_next.d[v_dir], dvv);
+                lxx = detail::select_bits(is_lead, x_next.d[x_dir], lxx);
+                lxv = detail::select_bits(is_lead, x_next.d[v_dir], lxv);
+                ldvx = detail::select_bits(is_lead, v_next.d[x_dir], ldvx);
+                ldvv = detail::select_bits(is_lead, v_next.d[v_dir], ldvv);
+            };
+            [&]<int... c>(std::integer_sequence<int, c...>) {
+                (pick(std::integral_constant<int, c>{}), ...);
+            }(std::make_integer_sequence<int, colours>{});
             rows.xx[i] = xx;
             rows.xv[i] = xv;
-            J.vx[i] = vx;
-            J.vv[i] = vv;
+            vx[i] = dvx;
+            vv[i] = dvv;
             rows.lxx[i] = lxx;
             rows.lxv[i] = lxv;
-            J.lvx[i] = lvx;
-            J.lvv[i] = lvv;
-        }
-        out.resize(n);
-        std::copy_n(b.out.x.value(), n, out.x.data());
-        std::copy_n(b.out.v.value(), n, out.v.data());
+            lvx[i] = ldvx;
+            lvv[i] = ldvv;
+            x_out[i] = x_next.v;
+            v_out[i] = v_next.v;
+        });
     }
 
     Leaders<double> probe_;
