@@ -28,8 +28,12 @@ TEST_CASE("DualArrays stores each component of its duals in a row of its own") {
         CHECK(a.derivative(0)[i] == u);
         CHECK(a.derivative(1)[i] == 2.0 * u);
         CHECK(a.derivative(2)[i] == -u);
-        CHECK(a.derivative(1) - a.derivative(0) == 4);  // row stride N
+        CHECK(a.derivative(1) - a.derivative(0) >= 4);  // rows of N that do not overlap
+        CHECK(a.derivative(0) - a.value() == a.derivative(1) - a.derivative(0));
     }
+    // N = 512 doubles is 4 KiB: the rows are padded so that they do not start 4 KiB apart.
+    traad::DualArrays<double, 3> wide(512);
+    CHECK((wide.derivative(0) - wide.value()) * static_cast<std::ptrdiff_t>(sizeof(double)) % 4096 != 0);
     // Writing a row changes what the gather reads, and nothing else.
     a.derivative(2)[1] = 7.5;
     const D g = a[1];
@@ -46,7 +50,8 @@ TEST_CASE("DualArrays stores each component of its duals in a row of its own") {
     a.resize(2);
     CHECK(a.size() == 2);
     CHECK(a.value() == before);
-    CHECK(a.derivative(0) == before + 2);
+    CHECK(a.derivative(0) - before >= 2);  // direction 0's row after the 2 values
+    CHECK(a.derivative(1) - a.derivative(0) == a.derivative(0) - before);
 }
 
 TEST_CASE("DualArrayState sizes both arrays together and refuses mismatched ones") {

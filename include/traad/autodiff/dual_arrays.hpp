@@ -9,7 +9,8 @@
 /// one array per component, the loop loads K + 1 contiguous vectors and vectorises across
 /// vehicles, the way a plain `double` loop does: the integrators' `advance` on a `DualArrayState`
 /// gathers each vehicle's duals into registers, runs the same per-vehicle update as on any other
-/// scalar, and scatters the result (jacobian::ColouredDual's step on a chain road).
+/// scalar, and scatters the result (or hands it to a sink, `advance_into`: jacobian::ColouredDual's
+/// step on a chain road).
 ///
 ///     traad::DualArrays<double, 2> a(3);
 ///     a.value()[1] = 4.0;          // the value row
@@ -45,32 +46,40 @@ public:
     /// them before use). Keeps capacity, so a reused array does not allocate.
     void resize(std::size_t n) {
         n_ = n;
-        data_.resize((static_cast<std::size_t>(K) + 1) * n);
+        stride_ = n + row_padding;
+        data_.resize((static_cast<std::size_t>(K) + 1) * stride_);
     }
 
     /// The row of the N values.
     T* value() noexcept { return data_.data(); }
     const T* value() const noexcept { return data_.data(); }
     /// The row of the N derivatives in direction k, 0 <= k < K.
-    T* derivative(int k) noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * n_; }
-    const T* derivative(int k) const noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * n_; }
+    T* derivative(int k) noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * stride_; }
+    const T* derivative(int k) const noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * stride_; }
 
     /// Dual i, gathered from the K + 1 rows.
     value_type operator[](std::size_t i) const noexcept {
         value_type d;
         d.v = data_[i];
-        for (std::size_t k = 0; k < std::size_t(K); ++k) d.d[k] = data_[(k + 1) * n_ + i];
+        for (std::size_t k = 0; k < std::size_t(K); ++k) d.d[k] = data_[(k + 1) * stride_ + i];
         return d;
     }
     /// Scatters `d` into position i of the K + 1 rows.
     void set(std::size_t i, const value_type& d) noexcept {
         data_[i] = d.v;
-        for (std::size_t k = 0; k < std::size_t(K); ++k) data_[(k + 1) * n_ + i] = d.d[k];
+        for (std::size_t k = 0; k < std::size_t(K); ++k) data_[(k + 1) * stride_ + i] = d.d[k];
     }
 
 private:
-    std::vector<T> data_;  // row r (0: values, k + 1: direction k) at offset r·N
+    // Rows N + 8 elements apart, not N: with N a multiple of 512 doubles the rows would start
+    // 4 KiB apart, and a vehicle loop that loads each row at index i and stores elsewhere at i
+    // stalls on the loads' false dependence on those stores (4K aliasing; ColouredDual at
+    // N = 4096: 19.5 against 15.8 µs, bench/eigen_autodiff_step).
+    static constexpr std::size_t row_padding = 8;
+
+    std::vector<T> data_;  // row r (0: values, k + 1: direction k) at offset r·(N + 8)
     std::size_t n_ = 0;
+    std::size_t stride_ = 0;
 };
 
 /// Positions (m) and speeds (m/s) of N vehicles as duals of width K in structure-of-arrays form;
