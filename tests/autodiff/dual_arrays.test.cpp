@@ -31,6 +31,11 @@ TEST_CASE("DualArrays stores each component of its duals in a row of its own") {
         CHECK(a.derivative(1) - a.derivative(0) >= 4);  // rows of N that do not overlap
         CHECK(a.derivative(0) - a.value() == a.derivative(1) - a.derivative(0));
     }
+    // before(i) is dual i − 1, and the zeros for i = 0 (the slot before each row).
+    CHECK(a.before(2).v == a[1].v);
+    CHECK(a.before(2).d[2] == a[1].d[2]);
+    CHECK(a.before(0).v == 0.0);
+    for (std::size_t k = 0; k < 3; ++k) CHECK(a.before(0).d[k] == 0.0);
     // N = 512 doubles is 4 KiB: the rows are padded so that they do not start 4 KiB apart.
     traad::DualArrays<double, 3> wide(512);
     CHECK((wide.derivative(0) - wide.value()) * static_cast<std::ptrdiff_t>(sizeof(double)) % 4096 != 0);

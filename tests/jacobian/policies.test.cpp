@@ -248,7 +248,8 @@ TEST_CASE("ColouredDual reused across rings and lanes: the arrays path gives the
     const traad::ExplicitEuler euler{0.1};
     traad::jacobian::ColouredDual reused;  // its seeds and leader colours are kept between calls
     // Even and odd rings (2 and 3 colours), a ring of one, lanes: each change of the leader graph
-    // recolours, and a repeated graph keeps the seeds of the call before.
+    // recolours, and a repeated graph keeps the seeds of the call before. Below and above
+    // SingleStage::whole_loop_below (the two loops of `advance_into`).
     struct Case {
         std::size_t n;
         bool ring;
@@ -256,7 +257,8 @@ TEST_CASE("ColouredDual reused across rings and lanes: the arrays path gives the
     };
     SUBCASE("across rings and lanes, each compared with a fresh policy, the dual-state path and Analytic") {
         for (const Case c : {Case{8, true, 1}, Case{8, true, 2}, Case{9, true, 3}, Case{9, false, 4}, Case{9, true, 5},
-                             Case{8, true, 6}, Case{1, true, 7}, Case{1, false, 8}, Case{64, true, 9}}) {
+                             Case{8, true, 6}, Case{1, true, 7}, Case{1, false, 8}, Case{64, true, 9},
+                             Case{300, true, 10}, Case{301, true, 11}, Case{300, false, 12}}) {
             CAPTURE(c.n);
             CAPTURE(c.ring);
             auto sc = traad::test::random_scenario(c.n, c.seed);

@@ -18,9 +18,12 @@
 ///     const traad::Dual<double, 2> d = a[1];   // {4, {1, 0}}
 ///     a.set(2, d * d);
 
+#include <bit>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "traad/autodiff/dual.hpp"
@@ -46,41 +49,67 @@ public:
     /// them before use). Keeps capacity, so a reused array does not allocate.
     void resize(std::size_t n) {
         n_ = n;
-        stride_ = n + row_padding;
+        stride_ = n + 2 * row_padding;
         data_.resize((static_cast<std::size_t>(K) + 1) * stride_);
+        for (std::size_t r = 0; r <= std::size_t(K); ++r) data_[r * stride_ + row_padding - 1] = T(0);  // before each row
     }
 
     /// The row of the N values.
-    T* value() noexcept { return data_.data(); }
-    const T* value() const noexcept { return data_.data(); }
+    T* value() noexcept { return data_.data() + row_padding; }
+    const T* value() const noexcept { return data_.data() + row_padding; }
     /// The row of the N derivatives in direction k, 0 <= k < K.
-    T* derivative(int k) noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * stride_; }
-    const T* derivative(int k) const noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * stride_; }
+    T* derivative(int k) noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * stride_ + row_padding; }
+    const T* derivative(int k) const noexcept { return data_.data() + (static_cast<std::size_t>(k) + 1) * stride_ + row_padding; }
 
     /// Dual i, gathered from the K + 1 rows.
-    value_type operator[](std::size_t i) const noexcept {
+    value_type operator[](std::size_t i) const noexcept { return before(i + 1); }
+    /// Dual i − 1, and for i = 0 the zero slot before each row: a vehicle loop can read every
+    /// vehicle's predecessor without a branch, and select vehicle 0's own leader instead.
+    value_type before(std::size_t i) const noexcept {
         value_type d;
-        d.v = data_[i];
-        for (std::size_t k = 0; k < std::size_t(K); ++k) d.d[k] = data_[(k + 1) * stride_ + i];
+        d.v = data_[row_padding - 1 + i];
+        for (std::size_t k = 0; k < std::size_t(K); ++k) d.d[k] = data_[(k + 1) * stride_ + row_padding - 1 + i];
         return d;
     }
     /// Scatters `d` into position i of the K + 1 rows.
     void set(std::size_t i, const value_type& d) noexcept {
-        data_[i] = d.v;
-        for (std::size_t k = 0; k < std::size_t(K); ++k) data_[(k + 1) * stride_ + i] = d.d[k];
+        data_[row_padding + i] = d.v;
+        for (std::size_t k = 0; k < std::size_t(K); ++k) data_[(k + 1) * stride_ + row_padding + i] = d.d[k];
     }
 
 private:
-    // Rows N + 8 elements apart, not N: with N a multiple of 512 doubles the rows would start
-    // 4 KiB apart, and a vehicle loop that loads each row at index i and stores elsewhere at i
-    // stalls on the loads' false dependence on those stores (4K aliasing; ColouredDual at
-    // N = 4096: 19.5 against 15.8 µs, bench/eigen_autodiff_step).
+    // Each row has 8 elements before it and 8 after: rows N + 16 apart, not N, since with N a
+    // multiple of 512 doubles the rows would start 4 KiB apart, and a vehicle loop that loads
+    // each row at index i and stores elsewhere at i stalls on the loads' false dependence on
+    // those stores (4K aliasing; ColouredDual at N = 4096: 19.5 against 15.8 µs,
+    // bench/eigen_autodiff_step); the element just before each row is the zero `before(0)`
+    // reads, and the 8 keep the rows' alignment.
     static constexpr std::size_t row_padding = 8;
 
-    std::vector<T> data_;  // row r (0: values, k + 1: direction k) at offset r·(N + 8)
+    std::vector<T> data_;  // row r (0: values, k + 1: direction k) at offset r·(N + 16) + 8
     std::size_t n_ = 0;
     std::size_t stride_ = 0;
 };
+
+namespace detail {
+// A mask of all ones for true, of zeros for false, for `select_bits`.
+inline std::uint64_t mask_of(bool condition) noexcept { return std::uint64_t{0} - std::uint64_t{condition}; }
+// `mask ? a : b` for a mask of all ones or all zeros, by bits: no branch in a vehicle loop (GCC
+// turns two `?:` on one condition into a branch there, and keeps the loop scalar).
+inline double select_bits(std::uint64_t mask, double a, double b) noexcept {
+    return std::bit_cast<double>((std::bit_cast<std::uint64_t>(a) & mask) | (std::bit_cast<std::uint64_t>(b) & ~mask));
+}
+// The same for each component of a dual.
+template <int K>
+Dual<double, K> select_dual(std::uint64_t mask, const Dual<double, K>& a, const Dual<double, K>& b) noexcept {
+    Dual<double, K> r;
+    r.v = select_bits(mask, a.v, b.v);
+    [&]<std::size_t... k>(std::index_sequence<k...>) {
+        ((r.d[k] = select_bits(mask, a.d[k], b.d[k])), ...);
+    }(std::make_index_sequence<std::size_t(K)>{});
+    return r;
+}
+}  // namespace detail
 
 /// Positions (m) and speeds (m/s) of N vehicles as duals of width K in structure-of-arrays form;
 /// vehicle 0 is the front-most, as in `TrafficState`.

@@ -268,10 +268,32 @@ public:
         detail::check_model_state(model, in, Scheme::name);
         const std::size_t n = in.size();
         if (n == 0) return;
+        using S = Dual<double, K>;
+        const FrontLeader<S> front = road.front_leader(in, t);
         detail::with_step_kernel(model, dt_, [&](const auto kernel) TRAAD_FLATTEN {
-            each_vehicle_of_chain(*this, kernel, in, t, road.front_leader(in, t), sink);
+            if (n >= whole_loop_below) {
+                each_vehicle_of_chain(*this, kernel, in, t, front, sink);
+                return;
+            }
+            // Few vehicles: all of them in one loop, vehicle 0 included (its leader selected by
+            // mask from `front`, its predecessor read from the zero slot before each row), so
+            // no scalar epilogue of up to 7 dual updates follows N − 1 followers; the masks
+            // cost more than that epilogue from a few hundred vehicles on.
+            const SingleStage g = *this;
+            TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+            for (std::size_t j = 0; j < n; ++j) {
+                const std::size_t i = n - 1 - j;
+                const S xi = in.x[i], vi = in.v[i];
+                const std::uint64_t is_front = detail::mask_of(i == 0);
+                const S spacing = detail::select_dual(is_front, front.spacing, S(in.x.before(i) - xi));
+                const S v_lead = detail::select_dual(is_front, front.v_lead, in.v.before(i));
+                const auto next = g.vehicle_step(kernel, xi, vi, spacing, v_lead, VehicleContext{t, i});
+                sink(i, next.x, next.v);
+            }
         });
     }
+    /// `advance_into` steps fewer vehicles than this in one loop with vehicle 0 masked in.
+    static constexpr std::size_t whole_loop_below = 256;
 
     /// One step and its hand-derived step Jacobian (and, if `params` is given, ∂(x', v')/∂θ).
     template <class Model, class Road>

@@ -25,7 +25,6 @@
 /// as a black box of the state, which is what a generic AD tool does.
 
 #include <algorithm>
-#include <bit>
 #include <cassert>
 #include <cmath>
 #include <cstddef>
@@ -129,12 +128,6 @@ struct DualArrayBuffers {
 template <int K>
 inline constexpr auto ignore_vehicle = [](std::size_t, const traad::Dual<double, K>&, const traad::Dual<double, K>&) {};
 
-// `mask ? a : b` for a mask of all ones or all zeros, by bits: no branch in a vehicle loop (GCC
-// turns two `?:` on one condition into a branch there, and the loop stays scalar).
-inline double select_bits(std::uint64_t mask, double a, double b) noexcept {
-    return std::bit_cast<double>((std::bit_cast<std::uint64_t>(a) & mask) | (std::bit_cast<std::uint64_t>(b) & ~mask));
-}
-inline std::uint64_t mask_of(bool condition) noexcept { return std::uint64_t{0} - std::uint64_t{condition}; }
 
 }  // namespace detail
 
@@ -343,15 +336,15 @@ private:
             // vectorising the vehicle loop around it).
             const auto pick = [&]<int c>(std::integral_constant<int, c>) {
                 constexpr auto x_dir = static_cast<std::size_t>(2 * c), v_dir = x_dir + 1;
-                const std::uint64_t is_own = detail::mask_of(own == c), is_lead = detail::mask_of(lead == c);
-                xx = detail::select_bits(is_own, x_next.d[x_dir], xx);
-                xv = detail::select_bits(is_own, x_next.d[v_dir], xv);
-                dvx = detail::select_bits(is_own, v_next.d[x_dir], dvx);
-                dvv = detail::select_bits(is_own, v_next.d[v_dir], dvv);
-                lxx = detail::select_bits(is_lead, x_next.d[x_dir], lxx);
-                lxv = detail::select_bits(is_lead, x_next.d[v_dir], lxv);
-                ldvx = detail::select_bits(is_lead, v_next.d[x_dir], ldvx);
-                ldvv = detail::select_bits(is_lead, v_next.d[v_dir], ldvv);
+                const std::uint64_t is_own = traad::detail::mask_of(own == c), is_lead = traad::detail::mask_of(lead == c);
+                xx = traad::detail::select_bits(is_own, x_next.d[x_dir], xx);
+                xv = traad::detail::select_bits(is_own, x_next.d[v_dir], xv);
+                dvx = traad::detail::select_bits(is_own, v_next.d[x_dir], dvx);
+                dvv = traad::detail::select_bits(is_own, v_next.d[v_dir], dvv);
+                lxx = traad::detail::select_bits(is_lead, x_next.d[x_dir], lxx);
+                lxv = traad::detail::select_bits(is_lead, x_next.d[v_dir], lxv);
+                ldvx = traad::detail::select_bits(is_lead, v_next.d[x_dir], ldvx);
+                ldvv = traad::detail::select_bits(is_lead, v_next.d[v_dir], ldvv);
             };
             [&]<int... c>(std::integer_sequence<int, c...>) {
                 (pick(std::integral_constant<int, c>{}), ...);
