@@ -128,7 +128,6 @@ struct DualArrayBuffers {
 template <int K>
 inline constexpr auto ignore_vehicle = [](std::size_t, const traad::Dual<double, K>&, const traad::Dual<double, K>&) {};
 
-
 }  // namespace detail
 
 /// Hand-derived blocks from the integrator (`advance_with_jacobian`).
