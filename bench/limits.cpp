@@ -21,6 +21,9 @@
 //                                        default: SingleStage::transpose_step, as no parameter
 //                                        gradient is asked for) or keeps them (`_stored`,
 //                                        RolloutOptions::store_jacobians)
+//   limit_vjp_chain / traad_vjp_chain_*  the backward pass alone (the VJP chain), from one
+//                                        recorded run; traad carries λ from step to step in two
+//                                        parts (SingleStage::transpose_step_in_parts)
 //   traad_forward_rollout                the same T steps forward only (the chain's yardstick)
 //
 // bench/report.py prints traad/limit for each pair (docs/benchmarks.md, "Limits").
@@ -163,11 +166,18 @@ struct Chain {
         for (auto* a : {&lx, &lv, &nx, &nv}) a->resize(n);
     }
     void run(const Idm4& m, const traad::TrafficState<double>& s0) {
+        record(m, s0);
+        backward();
+    }
+    void record(const Idm4& m, const traad::TrafficState<double>& s0) {
         const std::size_t n = s0.size();
         states[0] = s0;
         for (std::size_t k = 0; k < kChainSteps; ++k)
             reference_jacobian(m, n, states[k].x.data(), states[k].v.data(), states[k + 1].x.data(),
                                states[k + 1].v.data(), jacobians[k]);
+    }
+    void backward() {
+        const std::size_t n = lx.size();
         std::fill(lx.begin(), lx.end(), 0.0);
         std::fill(lv.begin(), lv.end(), 1.0);
         for (std::size_t k = kChainSteps; k-- > 0;) {
@@ -329,6 +339,33 @@ void traad_chain(benchmark::State& state) {
 void traad_chain_recomputed(benchmark::State& s) { traad_chain<false>(s); }
 void traad_chain_stored(benchmark::State& s) { traad_chain<true>(s); }
 
+// The backward passes alone, from the recorded run.
+void limit_vjp_chain(benchmark::State& state) {
+    const auto n = static_cast<std::size_t>(state.range(0));
+    Chain chain(n);
+    chain.record(Idm4{}, lane_state(n));
+    timed(state, n * kChainSteps, [&] {
+        chain.backward();
+        return chain.lv.data();
+    });
+}
+
+template <bool Store>
+void traad_vjp_chain(benchmark::State& state) {
+    const auto n = static_cast<std::size_t>(state.range(0));
+    const Traad t;
+    traad::Rollout rollout{t.idm, t.lane, t.euler, traad::RolloutOptions{false, false, Store}};
+    const traad::TrafficState<double> g(std::vector<double>(n, 0.0), std::vector<double>(n, 1.0));
+    rollout.run(lane_state(n), kChainSteps);
+    traad::RolloutGradient grad;
+    timed(state, n * kChainSteps, [&] {
+        grad = rollout.gradient_of_final(g);
+        return grad.initial_state.v.data();
+    });
+}
+void traad_vjp_chain_recomputed(benchmark::State& s) { traad_vjp_chain<false>(s); }
+void traad_vjp_chain_stored(benchmark::State& s) { traad_vjp_chain<true>(s); }
+
 void sizes(benchmark::internal::Benchmark* b) {
     for (int n : {64, 512, 4096}) b->Arg(n);
 }
@@ -343,6 +380,9 @@ BENCHMARK(traad_forward_rollout)->Arg(512)->Arg(4096);
 BENCHMARK(limit_chain)->Arg(512)->Arg(4096);
 BENCHMARK(traad_chain_recomputed)->Arg(512)->Arg(4096);
 BENCHMARK(traad_chain_stored)->Arg(512)->Arg(4096);
+BENCHMARK(limit_vjp_chain)->Arg(512)->Arg(4096);
+BENCHMARK(traad_vjp_chain_recomputed)->Arg(512)->Arg(4096);
+BENCHMARK(traad_vjp_chain_stored)->Arg(512)->Arg(4096);
 
 int main(int argc, char** argv) {
     for (std::size_t n : {8, 512}) check_against_traad(n);

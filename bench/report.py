@@ -558,6 +558,17 @@ def limits_section(path: pathlib.Path) -> list[str]:
     cells = [f"{r[f'limit_chain/{n}'] / (100 * r[f'limit_forward/{n}']):.2f}"
              if f"limit_chain/{n}" in r and f"limit_forward/{n}" in r else "—" for n in (512, 4096)]
     out.append("| the hand-written chain / 100 of its forward steps | " + " | ".join(cells) + " | — |")
+    # Issue 17's goal: the backward pass alone (the VJP chain) within 3x the forward rollout.
+    out += ["", "| the VJP chain (backward pass alone) / the forward rollout | N = 512 | N = 4096 | goal |",
+            "|---|---|---|---|"]
+    for label, key in [("traad, J_k stored", "traad_vjp_chain_stored"),
+                       ("traad, J_k recomputed (`transpose_step_in_parts`)", "traad_vjp_chain_recomputed")]:
+        cells = [f"{r[f'{key}/{n}'] / r[f'traad_forward_rollout/{n}']:.2f}"
+                 if f"{key}/{n}" in r and f"traad_forward_rollout/{n}" in r else "—" for n in (512, 4096)]
+        out.append(f"| {label} | " + " | ".join(cells) + " | ≤ 3 |")
+    cells = [f"{r[f'limit_vjp_chain/{n}'] / (100 * r[f'limit_forward/{n}']):.2f}"
+             if f"limit_vjp_chain/{n}" in r and f"limit_forward/{n}" in r else "—" for n in (512, 4096)]
+    out.append("| the hand-written chain's backward pass / 100 of its forward steps | " + " | ".join(cells) + " | — |")
     out += ["", f"Run at {ctx.get('date', '?')}, commit {ctx.get('commit', '?')}, load average "
             f"{ctx.get('loadavg', '?')} (1, 5, 15 min); each time the minimum of 5 repetitions."]
     return out

@@ -7,6 +7,7 @@
 
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <cstddef>
 #include <utility>
 #include <vector>
@@ -135,6 +136,25 @@ void check_step(const Model& model, const Road& road, const Integrator& integrat
     integrator.transpose_step(model, road, s, t, w, lambda, lead);
     CHECK(lambda.x == expected.x);
     CHECK(lambda.v == expected.v);
+
+    // The same with w and λ in two parts, w_i = w_own_i + w_lead_{i+1}: the bits of transpose_step
+    // of that sum once joined.
+    const std::size_t n = s.size();
+    traad::TrafficState<double> w_own(n), w_lead(n + 1), whole(n), whole_lambda, own, own_lead;
+    for (std::size_t i = 0; i < n; ++i) {
+        w_own.x[i] = w.x[i];
+        w_own.v[i] = w.v[i];
+        w_lead.x[i + 1] = 0.07 * std::cos(static_cast<double>(i));
+        w_lead.v[i + 1] = 0.3 + 0.011 * static_cast<double>(i);
+        whole.x[i] = w_own.x[i] + w_lead.x[i + 1];
+        whole.v[i] = w_own.v[i] + w_lead.v[i + 1];
+    }
+    integrator.transpose_step(model, road, s, t, whole, whole_lambda, lead);
+    integrator.transpose_step_in_parts(model, road, s, t, w_own, w_lead, own, own_lead);
+    CHECK(own_lead.size() == n + 1);
+    Integrator::join_transposed_parts(own, own_lead);
+    CHECK(own.x == whole_lambda.x);
+    CHECK(own.v == whole_lambda.v);
 }
 
 template <class Model, class Integrator>
@@ -188,4 +208,33 @@ TEST_CASE("transpose_step refuses a cotangent of the wrong size, an aliased outp
     const traad::TrafficState<double> none;
     euler.transpose_step(idm, ring, none, 0.0, none, lambda, lead);
     CHECK(lambda.size() == 0);
+}
+
+TEST_CASE("transpose_step_in_parts and join_transposed_parts refuse a leaders' part of the wrong size and aliases") {
+    const traad::Idm<> idm{};
+    const traad::ExplicitEuler euler{0.1};
+    const auto sc = traad::test::random_scenario(6, 5);
+    const traad::RingRoad ring{sc.ring_length};
+    traad::TrafficState<double> w(6), w_lead(7), own, lead;
+    traad::TrafficState<double> short_lead(6);
+    CHECK_THROWS_WITH_AS(euler.transpose_step_in_parts(idm, ring, sc.state, 0.0, w, short_lead, own, lead),
+                         doctest::Contains("w_lead.size()"), traad::InvalidArgument);
+    CHECK_THROWS_WITH_AS(euler.transpose_step_in_parts(idm, ring, sc.state, 0.0, w, w_lead, own, w_lead),
+                         doctest::Contains("w_lead"), traad::InvalidArgument);
+    CHECK_THROWS_WITH_AS(euler.transpose_step_in_parts(idm, ring, sc.state, 0.0, w, w_lead, w, lead),
+                         doctest::Contains("lambda"), traad::InvalidArgument);
+    traad::TrafficState<double> short_w(5);
+    CHECK_THROWS_WITH_AS(euler.transpose_step_in_parts(idm, ring, sc.state, 0.0, short_w, w_lead, own, lead),
+                         doctest::Contains("w.size()"), traad::InvalidArgument);
+    CHECK(own.size() == 0);  // nothing written before the checks
+    CHECK(lead.size() == 0);
+    euler.transpose_step_in_parts(idm, ring, sc.state, 0.0, w, w_lead, own, lead);
+    CHECK(lead.size() == 7);
+    CHECK_THROWS_WITH_AS(traad::ExplicitEuler::join_transposed_parts(own, short_lead), doctest::Contains("lead.size()"),
+                         traad::InvalidArgument);
+    const traad::TrafficState<double> none, one_zero(1);
+    traad::TrafficState<double> none_own;
+    euler.transpose_step_in_parts(idm, ring, none, 0.0, none, one_zero, none_own, lead);
+    CHECK(none_own.size() == 0);
+    CHECK(lead.size() == 1);
 }

@@ -328,6 +328,21 @@ TEST_CASE("Without parameter gradients a chain road's backward pass applies J_k 
         CHECK(ga.initial_state.v == gc.initial_state.v);
         CHECK(ga.parameters.cwiseAbs().maxCoeff() == 0.0);
         CHECK(gc.parameters.cwiseAbs().maxCoeff() > 0.0);
+        // The gradient of the final state alone carries λ in two parts (transpose_step_in_parts).
+        traad::TrafficState<double> g_final(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            g_final.x[i] = 0.1 * std::cos(static_cast<double>(i));
+            g_final.v[i] = 1.0 + 0.01 * static_cast<double>(i);
+        }
+        const auto fa = a.gradient_of_final(g_final);
+        const auto fb = b.gradient_of_final(g_final);
+        const auto fc = c.gradient_of_final(g_final);
+        CHECK(fa.initial_state.x == fb.initial_state.x);
+        CHECK(fa.initial_state.v == fb.initial_state.v);
+        CHECK(fa.initial_state.x == fc.initial_state.x);
+        CHECK(fa.initial_state.v == fc.initial_state.v);
+        CHECK(fa.parameters.cwiseAbs().maxCoeff() == 0.0);
+        CHECK(fa.initial_state.v != gb.initial_state.v);  // a different objective, not a stale λ
     };
     for (const std::size_t n : {std::size_t{1}, std::size_t{7}, std::size_t{22}}) {
         CAPTURE(n);

@@ -341,24 +341,12 @@ public:
         requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
     void transpose_step(const Model& model, const Road& road, const TrafficState<double>& s, double t,
                         const TrafficState<double>& w, TrafficState<double>& lambda, TrafficState<double>& lead) const {
-        static_assert(std::is_same_v<typename Model::Scalar, double>, "analytic Jacobians need double parameters");
-        require_consistent_sizes(s, "transpose_step: s");
-        detail::check_model_state(model, s, Scheme::name);
+        check_transpose(model, s, w, lambda, lead, "transpose_step", "transpose_step: s");
         const std::size_t n = s.size();
-        if (w.x.size() != n || w.v.size() != n)
-            detail::throw_invalid("transpose_step", "w.size()", static_cast<double>(w.x.size()),
-                                  "the number of vehicles (" + std::to_string(n) + "), as many speeds");
-        if (&lambda == &w || &lambda == &s || &lead == &w || &lead == &s || &lead == &lambda)
-            throw InvalidArgument("transpose_step: lambda and lead must be states other than s, w and each other");
         lambda.resize(n);
         if (n == 0) return;
         lead.resize(n);
-        const FrontLeader<double> front = road.front_leader(s, t);
-        detail::with_step_kernel(model, dt_, [&](const auto kernel) {
-            chain_rows(kernel, n, t, dt_, s.x.data(), s.v.data(), front,
-                       TransposedRows{w.x.data(), w.v.data(), lambda.x.data(), lambda.v.data(), lead.x.data(),
-                                      lead.v.data()});
-        });
+        const FrontLeader<double> front = transpose_rows(model, road, s, t, TransposedRows<false>{w}, lambda, lead);
         double* lx = lambda.x.data();
         double* lv = lambda.v.data();
         const double* ax = lead.x.data();
@@ -371,6 +359,57 @@ public:
         if (front.index >= 0) {  // the ring's seam: vehicle 0 follows front.index
             lx[front.index] += ax[0];
             lv[front.index] += av[0];
+        }
+    }
+
+    /// `transpose_step` with the cotangents in two parts, as a backward pass chains them:
+    /// w_i = w_own_i + w_lead_{i+1} (w_lead holds N + 1 entries), and the result likewise in `own`
+    /// (N) and `lead` (N + 1). Adding the leaders' parts as the next step reads them saves
+    /// `transpose_step`'s second pass over λ (20 % of a 100-step backward pass,
+    /// bench/rollout_gradient); `join_transposed_parts` gives λ. On a ring or an open lane the
+    /// result is `transpose_step`'s bit for bit (up to the sign of a zero: x + 0 for x = −0). The
+    /// four outputs' states must differ from each other and from the inputs.
+    template <class Model, ChainRoad Road>
+        requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
+    void transpose_step_in_parts(const Model& model, const Road& road, const TrafficState<double>& s, double t,
+                                 const TrafficState<double>& w_own, const TrafficState<double>& w_lead,
+                                 TrafficState<double>& own, TrafficState<double>& lead) const {
+        check_transpose(model, s, w_own, own, lead, "transpose_step_in_parts", "transpose_step_in_parts: s");
+        const std::size_t n = s.size();
+        if (w_lead.x.size() != n + 1 || w_lead.v.size() != n + 1)
+            detail::throw_invalid("transpose_step_in_parts", "w_lead.size()", static_cast<double>(w_lead.x.size()),
+                                  "the number of vehicles + 1 (" + std::to_string(n + 1) + ")");
+        if (&own == &w_lead || &lead == &w_lead)
+            throw InvalidArgument("transpose_step_in_parts: own and lead must be states other than w_lead");
+        own.resize(n);
+        lead.resize(n + 1);
+        if (n == 0) {
+            lead.x[0] = lead.v[0] = 0.0;
+            return;
+        }
+        const FrontLeader<double> front =
+            transpose_rows(model, road, s, t, TransposedRows<true>{w_own, w_lead}, own, lead);
+        // lead_N: the part of vehicle N − 1's λ from vehicle 0 behind it across a ring's seam.
+        const bool seam_last = front.index == static_cast<int>(n) - 1;
+        lead.x[n] = seam_last ? lead.x[0] : 0.0;
+        lead.v[n] = seam_last ? lead.v[0] : 0.0;
+        if (front.index >= 0 && !seam_last) {  // any other chain road with a front leader
+            own.x[front.index] += lead.x[0];
+            own.v[front.index] += lead.v[0];
+        }
+    }
+
+    /// λ from its two parts (`transpose_step_in_parts`): own_i += lead_{i+1}. Throws
+    /// InvalidArgument unless `lead` holds one entry more than `own`.
+    static void join_transposed_parts(TrafficState<double>& own, const TrafficState<double>& lead) {
+        const std::size_t n = own.size();
+        if (own.v.size() != n || lead.x.size() != n + 1 || lead.v.size() != n + 1)
+            detail::throw_invalid("join_transposed_parts", "lead.size()", static_cast<double>(lead.x.size()),
+                                  "the number of vehicles + 1 (" + std::to_string(n + 1) + ")");
+        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
+        for (std::size_t i = 0; i < n; ++i) {
+            own.x[i] += lead.x[i + 1];
+            own.v[i] += lead.v[i + 1];
         }
     }
 
@@ -584,23 +623,70 @@ private:
             v_out[i] = b.v;
         }
     };
+    // The cotangent w of vehicle i: w_i, or with InParts w_own_i + w_lead_{i+1}
+    // (`transpose_step_in_parts`); the sums in the order of StepJacobian::apply_transpose, so
+    // both give the same bits.
+    template <bool InParts>
     struct TransposedRows {
-        const double *wx, *wv;
-        double *lambda_x, *lambda_v, *lead_x, *lead_v;
+        const double *wx, *wv, *wlx = nullptr, *wlv = nullptr;
+        double *lambda_x = nullptr, *lambda_v = nullptr, *lead_x = nullptr, *lead_v = nullptr;
 
-        // The sums in the order of StepJacobian::apply_transpose, so both give the same bits.
+        explicit TransposedRows(const TrafficState<double>& w) : wx(w.x.data()), wv(w.v.data()) {}
+        TransposedRows(const TrafficState<double>& w_own, const TrafficState<double>& w_lead)
+            : wx(w_own.x.data()), wv(w_own.v.data()), wlx(w_lead.x.data()), wlv(w_lead.v.data()) {}
+
         void operator()(std::size_t i, const VehicleBlocks& b) const {
-            lambda_x[i] = b.xx * wx[i] + b.vx * wv[i];
-            lambda_v[i] = b.xv * wx[i] + b.vv * wv[i];
+            double cx = wx[i], cv = wv[i];
+            if constexpr (InParts) {
+                cx += wlx[i + 1];
+                cv += wlv[i + 1];
+            }
+            lambda_x[i] = b.xx * cx + b.vx * cv;
+            lambda_v[i] = b.xv * cx + b.vv * cv;
             if constexpr (position_rows_uniform()) {  // no leader entries in the position rows
-                lead_x[i] = b.lvx * wv[i];
-                lead_v[i] = b.lvv * wv[i];
+                lead_x[i] = b.lvx * cv;
+                lead_v[i] = b.lvv * cv;
             } else {
-                lead_x[i] = b.lxx * wx[i] + b.lvx * wv[i];
-                lead_v[i] = b.lxv * wx[i] + b.lvv * wv[i];
+                lead_x[i] = b.lxx * cx + b.lvx * cv;
+                lead_v[i] = b.lxv * cx + b.lvv * cv;
             }
         }
     };
+
+    // The checks of both transposes, before anything is written.
+    template <class Model>
+    static void check_transpose(const Model& model, const TrafficState<double>& s, const TrafficState<double>& w,
+                                const TrafficState<double>& lambda, const TrafficState<double>& lead,
+                                const char* context, const char* state_context) {
+        static_assert(std::is_same_v<typename Model::Scalar, double>, "analytic Jacobians need double parameters");
+        require_consistent_sizes(s, state_context);
+        detail::check_model_state(model, s, Scheme::name);
+        const std::size_t n = s.size();
+        if (w.x.size() != n || w.v.size() != n)
+            detail::throw_invalid(context, "w.size()", static_cast<double>(w.x.size()),
+                                  "the number of vehicles (" + std::to_string(n) + "), as many speeds");
+        if (&lambda == &w || &lambda == &s || &lead == &w || &lead == &s || &lead == &lambda)
+            throw InvalidArgument(std::string(context) +
+                                  ": lambda and lead must be states other than s, w and each other");
+    }
+
+    // Each vehicle's own part of λ into `lambda` and its leader's part into `lead` (n >= 1, both
+    // sized by the caller); returns the front vehicle's leader.
+    template <class Model, class Road, bool InParts>
+    FrontLeader<double> transpose_rows(const Model& model, const Road& road, const TrafficState<double>& s, double t,
+                                       TransposedRows<InParts> sink, TrafficState<double>& lambda,
+                                       TrafficState<double>& lead) const {
+        const std::size_t n = s.size();
+        sink.lambda_x = lambda.x.data();
+        sink.lambda_v = lambda.v.data();
+        sink.lead_x = lead.x.data();
+        sink.lead_v = lead.v.data();
+        const FrontLeader<double> front = road.front_leader(s, t);
+        detail::with_step_kernel(model, dt_, [&](const auto kernel) {
+            chain_rows(kernel, n, t, dt_, s.x.data(), s.v.data(), front, sink);
+        });
+        return front;
+    }
 
     // The blocks of vehicles [first, last) (file comment), each handed to `sink`. Every array is
     // read or written at index i only (x_out may be x, v_out may be v, with `LeaderArrays`), so

@@ -214,6 +214,9 @@ public:
     /// a g of the wrong size.
     RolloutGradient gradient_of_final(const TrafficState<double>& g) const {
         check_size(g, "Rollout::gradient_of_final");
+        if constexpr (transposes_in_one_pass) {
+            if (!options_.store_jacobians && !options_.parameter_gradient) return backward_in_parts(g);
+        }
         return backward([&](std::size_t k, const TrafficState<double>&, TrafficState<double>& lambda) {
             if (k == steps()) lambda = g;
         });
@@ -304,22 +307,46 @@ private:
 
     template <class Seed>
     RolloutGradient backward(Seed&& seed) const {
-        const std::size_t n = states_.front().size();
+        lambda_ = TrafficState<double>(states_.front().size());
+        seed(steps(), final_state(), lambda_);
+        Eigen::VectorXd dtheta = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(Model::num_parameters));
+        each_step_backward([&](std::size_t k, const TrafficState<double>& s) { backward_step(k, s, seed, dtheta); });
+        return RolloutGradient{lambda_, dtheta};
+    }
+
+    // Calls step(k, s_k) for k = T − 1, …, 0, recomputing each checkpointed segment first.
+    template <class Step>
+    void each_step_backward(Step&& step) const {
         const std::size_t T = steps();
         const std::size_t c = options_.checkpoint_interval;
-        lambda_ = TrafficState<double>(n);
-        seed(T, final_state(), lambda_);
-        Eigen::VectorXd dtheta = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(Model::num_parameters));
         if (c == 0) {
-            for (std::size_t k = T; k-- > 0;) backward_step(k, states_[k], seed, dtheta);
-        } else {  // the segments last first, each recomputed from its checkpoint
-            for (std::size_t first = T == 0 ? 0 : (T - 1) / c * c;; first -= c) {
-                const std::size_t last = recompute_segment(first);
-                for (std::size_t k = last; k-- > first;) backward_step(k, segment_[k - first], seed, dtheta);
-                if (first == 0) break;
-            }
+            for (std::size_t k = T; k-- > 0;) step(k, states_[k]);
+            return;
         }
-        return RolloutGradient{lambda_, dtheta};
+        for (std::size_t first = T == 0 ? 0 : (T - 1) / c * c;; first -= c) {  // the last segment first
+            const std::size_t last = recompute_segment(first);
+            for (std::size_t k = last; k-- > first;) step(k, segment_[k - first]);
+            if (first == 0) break;
+        }
+    }
+
+    // `gradient_of_final` without parameters or stored Jacobians: λ carried in two parts from
+    // step to step (SingleStage::transpose_step_in_parts), joined once at s_0. The same bits as
+    // `backward` (up to the sign of a zero).
+    RolloutGradient backward_in_parts(const TrafficState<double>& g) const {
+        const std::size_t n = states_.front().size();
+        lambda_ = g;
+        lead_scratch_.resize(n + 1);
+        std::fill(lead_scratch_.x.begin(), lead_scratch_.x.end(), 0.0);
+        std::fill(lead_scratch_.v.begin(), lead_scratch_.v.end(), 0.0);
+        each_step_backward([&](std::size_t k, const TrafficState<double>& s) {
+            integrator_.transpose_step_in_parts(model_, road_, s, time(k), lambda_, lead_scratch_, scratch_,
+                                                lead_next_);
+            std::swap(lambda_, scratch_);
+            std::swap(lead_scratch_, lead_next_);
+        });
+        Integrator::join_transposed_parts(lambda_, lead_scratch_);
+        return RolloutGradient{lambda_, Eigen::VectorXd::Zero(static_cast<Eigen::Index>(Model::num_parameters))};
     }
 
     // λ ← J_kᵀ λ (and ∂Φ/∂θ += P_kᵀ λ), then the seed of s_k.
@@ -421,7 +448,7 @@ private:
     std::vector<ParameterJacobian<double>> parameter_jacobians_;
     // Scratch of the backward pass (mutable: gradients are const queries of the recording).
     mutable Leaders<double> leaders_;
-    mutable TrafficState<double> lambda_, scratch_, next_scratch_, objective_scratch_, lead_scratch_;
+    mutable TrafficState<double> lambda_, scratch_, next_scratch_, objective_scratch_, lead_scratch_, lead_next_;
     mutable StepRecord jacobian_scratch_;
     mutable ParameterJacobian<double> parameter_scratch_;
 };
