@@ -540,7 +540,7 @@ def limits_section(path: pathlib.Path) -> list[str]:
     pairs = [("forward step", "limit_forward", "traad_forward", {}),
              ("step + compact Jacobian (Analytic)", "limit_jacobian", "traad_jacobian", {64: "≤ 1.3", 512: "≤ 1.1", 4096: "≤ 1.1"}),
              ("gradient through 100 steps, J_k stored", "limit_chain", "traad_chain_stored", {512: "≤ 1.2", 4096: "≤ 1.2"}),
-             ("gradient through 100 steps, J_k recomputed and applied in one loop (`transpose_step`)", "limit_chain",
+             ("gradient through 100 steps, J_k recomputed and applied in one loop (`transpose_step_in_parts`)", "limit_chain",
               "traad_chain_recomputed", {512: "≤ 1.2", 4096: "≤ 1.2"})]
     for label, ref, ours, goals in pairs:
         for n in (64, 512, 4096):
@@ -550,7 +550,7 @@ def limits_section(path: pathlib.Path) -> list[str]:
             out.append(f"| {label} | {n} | {fmt(a)} | {fmt(b)} | {b / a:.2f} | {goals.get(n, '—')} |")
     out += ["", "| traad's gradient through 100 steps / its forward rollout | N = 512 | N = 4096 | goal |",
             "|---|---|---|---|"]
-    for label, key in [("J_k stored", "traad_chain_stored"), ("J_k recomputed (`transpose_step`)", "traad_chain_recomputed")]:
+    for label, key in [("J_k stored", "traad_chain_stored"), ("J_k recomputed (`transpose_step_in_parts`)", "traad_chain_recomputed")]:
         cells = [f"{r[f'{key}/{n}'] / r[f'traad_forward_rollout/{n}']:.2f}"
                  if f"{key}/{n}" in r and f"traad_forward_rollout/{n}" in r else "—" for n in (512, 4096)]
         out.append(f"| {label} | " + " | ".join(cells) + " | ≤ 3 |")
