@@ -95,7 +95,8 @@ else
 fi
 
 /usr/bin/python3 "$here/plot_runtime.py" "$results" "$here/../docs/img"
-/usr/bin/python3 "$here/report.py" "$results" "$here/../docs/benchmarks.md"
+# docs/cvodes.md first: report.py copies its benchmark block into docs/benchmarks.md.
 if [ -f "$results/cvodes.json" ]; then
   /usr/bin/python3 "$here/cvodes_report.py" "$results/cvodes.json" "$here/../docs/cvodes.md"
 fi
+/usr/bin/python3 "$here/report.py" "$results" "$here/../docs/benchmarks.md"
