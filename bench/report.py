@@ -535,11 +535,14 @@ def limits_section(path: pathlib.Path) -> list[str]:
            "apart at 10–20 m/s, none at the speed clip), and the gradient of Σ v_T through T = 100 steps, each",
            "timed in traad and in a plain structure-of-arrays loop of bench/limits.cpp (which checks itself",
            "against traad at start-up). Both keep the clip v' = max(0, ·) and select the clipped rows' entries",
-           "to 0, as the peers' compact loop does. Goals of issue 17 in the last column.", "",
+           "to 0, as the peers' compact loop does. Goals of issue 17 in the last column: the gradient's is",
+           "the default's (J_k recomputed, chosen by these rows; storing them stays an option), and the ≤ 3×",
+           "goal is the VJP chain's, the backward pass alone (the last table).", "",
            "| work | N | hand-written | traad | traad / hand-written | goal |", "|---|---|---|---|---|---|"]
     pairs = [("forward step", "limit_forward", "traad_forward", {}),
              ("step + compact Jacobian (Analytic)", "limit_jacobian", "traad_jacobian", {64: "≤ 1.3", 512: "≤ 1.1", 4096: "≤ 1.1"}),
-             ("gradient through 100 steps, J_k stored", "limit_chain", "traad_chain_stored", {512: "≤ 1.2", 4096: "≤ 1.2"}),
+             # The goal is the default's (recomputing, chosen by these rows); storing stays an option.
+             ("gradient through 100 steps, J_k stored", "limit_chain", "traad_chain_stored", {}),
              ("gradient through 100 steps, J_k recomputed and applied in one loop (`transpose_step_in_parts`)", "limit_chain",
               "traad_chain_recomputed", {512: "≤ 1.2", 4096: "≤ 1.2"})]
     for label, ref, ours, goals in pairs:
@@ -548,30 +551,50 @@ def limits_section(path: pathlib.Path) -> list[str]:
             if a is None or b is None:
                 continue
             out.append(f"| {label} | {n} | {fmt(a)} | {fmt(b)} | {b / a:.2f} | {goals.get(n, '—')} |")
-    out += ["", "| traad's gradient through 100 steps / its forward rollout | N = 512 | N = 4096 | goal |",
-            "|---|---|---|---|"]
+    out += ["", "| traad's whole gradient (record + backward) through 100 steps / its forward rollout | N = 512 | N = 4096 |",
+            "|---|---|---|"]
     for label, key in [("J_k stored", "traad_chain_stored"), ("J_k recomputed (`transpose_step_in_parts`)", "traad_chain_recomputed")]:
         cells = [f"{r[f'{key}/{n}'] / r[f'traad_forward_rollout/{n}']:.2f}"
                  if f"{key}/{n}" in r and f"traad_forward_rollout/{n}" in r else "—" for n in (512, 4096)]
-        out.append(f"| {label} | " + " | ".join(cells) + " | ≤ 3 |")
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
     # The same ratio for the hand-written loops: how far below it the reference itself stays.
     cells = [f"{r[f'limit_chain/{n}'] / (100 * r[f'limit_forward/{n}']):.2f}"
              if f"limit_chain/{n}" in r and f"limit_forward/{n}" in r else "—" for n in (512, 4096)]
-    out.append("| the hand-written chain / 100 of its forward steps | " + " | ".join(cells) + " | — |")
+    out.append("| the hand-written chain / 100 of its forward steps | " + " | ".join(cells) + " |")
     # Issue 17's goal: the backward pass alone (the VJP chain) within 3x the forward rollout.
     out += ["", "| the VJP chain (backward pass alone) / the forward rollout | N = 512 | N = 4096 | goal |",
             "|---|---|---|---|"]
-    for label, key in [("traad, J_k stored", "traad_vjp_chain_stored"),
-                       ("traad, J_k recomputed (`transpose_step_in_parts`)", "traad_vjp_chain_recomputed")]:
+    for label, key, goal in [("traad, J_k stored", "traad_vjp_chain_stored", "—"),
+                             ("traad, J_k recomputed (`transpose_step_in_parts`)", "traad_vjp_chain_recomputed", "≤ 3")]:
         cells = [f"{r[f'{key}/{n}'] / r[f'traad_forward_rollout/{n}']:.2f}"
                  if f"{key}/{n}" in r and f"traad_forward_rollout/{n}" in r else "—" for n in (512, 4096)]
-        out.append(f"| {label} | " + " | ".join(cells) + " | ≤ 3 |")
+        out.append(f"| {label} | " + " | ".join(cells) + f" | {goal} |")
     cells = [f"{r[f'limit_vjp_chain/{n}'] / (100 * r[f'limit_forward/{n}']):.2f}"
              if f"limit_vjp_chain/{n}" in r and f"limit_forward/{n}" in r else "—" for n in (512, 4096)]
     out.append("| the hand-written chain's backward pass / 100 of its forward steps | " + " | ".join(cells) + " | — |")
     out += ["", f"Run at {ctx.get('date', '?')}, commit {ctx.get('commit', '?')}, load average "
             f"{ctx.get('loadavg', '?')} (1, 5, 15 min); each time the minimum of 5 repetitions."]
     return out
+
+
+def provenance(results: pathlib.Path) -> list[str]:
+    """Which commit(s) the Google Benchmark programs measured, when, and the load as each started."""
+    runs = []
+    for path in sorted(results.glob("*.json")):
+        data = json.loads(path.read_text())
+        ctx = data.get("context", {}) if isinstance(data, dict) else {}
+        if "commit" in ctx and "benchmarks" in data:
+            runs.append((ctx.get("date", "?"), ctx["commit"], ctx.get("loadavg", "?"), path.stem))
+    if not runs:
+        return []
+    runs.sort()
+    commits = sorted({r[1] for r in runs})
+    loads = [float(r[2].split()[0]) for r in runs if r[2] != "?"]
+    where = (f"one `make bench` run at commit {commits[0]}" if len(commits) == 1
+             else "runs at commits " + ", ".join(commits) + " (see each section)")
+    load = f"; 1-minute load average {min(loads):.2f}–{max(loads):.2f} as each program started" if loads else ""
+    return [f"The C++ programs' results are from {where}, {runs[0][0]} to {runs[-1][0]}{load} "
+            "(each section gives its own start and load average)."]
 
 
 def main() -> None:
@@ -586,11 +609,11 @@ def main() -> None:
         "",
         "    make bench            # BENCH_QUICK=1 make bench for a short run",
         "",
-        f"Machine: {machine[0]} ({machine[1]} cores); one core used. Compiled with g++ -O3 -march=native.",
+        f"Machine: {machine[0]} ({machine[1]} cores); one core used unless a section says otherwise. Compiled with g++ -O3 -march=native.",
         "All times are wall-clock per call, the median of Google Benchmark's repetitions as reported;",
         "ratios are between methods of the same run.",
         "",
-    ]
+    ] + provenance(results) + [""]
     sj = results / "step_jacobian.json"
     if sj.exists():
         context, table = load(sj)
