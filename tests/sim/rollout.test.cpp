@@ -300,8 +300,9 @@ TEST_CASE("A Rollout takes a Jacobian policy: every policy gives Analytic's stat
 }
 
 TEST_CASE("Without parameter gradients a chain road's backward pass applies J_k without forming it, in the stored bits") {
-    // The recomputing rollout then takes SingleStage::transpose_step; storing the Jacobians
-    // takes StepJacobian::apply_transpose. Both, and the run with parameter gradients, agree.
+    // The recomputing rollout then takes SingleStage::transpose_step (transpose_step_in_parts for
+    // gradient_of_final); storing the Jacobians takes StepJacobian::apply_transpose. Both, and the
+    // run with parameter gradients, agree.
     const auto check = [](const auto& road, const auto& integrator, const traad::TrafficState<double>& s0) {
         const std::size_t n = s0.size(), steps = 60;
         auto objective_gradient = [&](std::size_t k, const traad::TrafficState<double>& s,
@@ -319,13 +320,14 @@ TEST_CASE("Without parameter gradients a chain road's backward pass applies J_k 
         traad::Rollout b{idm, road, integrator, stored};
         traad::Rollout c{idm, road, integrator, with_parameters};
         for (auto* r : {&a, &b, &c}) r->run(s0, steps);
+        const auto same_bits = [](const traad::RolloutGradient& p, const traad::RolloutGradient& q) {
+            return p.initial_state.x == q.initial_state.x && p.initial_state.v == q.initial_state.v;
+        };
         const auto ga = a.gradient_of_sum(objective_gradient);
         const auto gb = b.gradient_of_sum(objective_gradient);
         const auto gc = c.gradient_of_sum(objective_gradient);
-        CHECK(ga.initial_state.x == gb.initial_state.x);
-        CHECK(ga.initial_state.v == gb.initial_state.v);
-        CHECK(ga.initial_state.x == gc.initial_state.x);
-        CHECK(ga.initial_state.v == gc.initial_state.v);
+        CHECK(same_bits(ga, gb));
+        CHECK(same_bits(ga, gc));
         CHECK(ga.parameters.cwiseAbs().maxCoeff() == 0.0);
         CHECK(gc.parameters.cwiseAbs().maxCoeff() > 0.0);
         // The gradient of the final state alone carries λ in two parts (transpose_step_in_parts).
@@ -335,12 +337,8 @@ TEST_CASE("Without parameter gradients a chain road's backward pass applies J_k 
             g_final.v[i] = 1.0 + 0.01 * static_cast<double>(i);
         }
         const auto fa = a.gradient_of_final(g_final);
-        const auto fb = b.gradient_of_final(g_final);
-        const auto fc = c.gradient_of_final(g_final);
-        CHECK(fa.initial_state.x == fb.initial_state.x);
-        CHECK(fa.initial_state.v == fb.initial_state.v);
-        CHECK(fa.initial_state.x == fc.initial_state.x);
-        CHECK(fa.initial_state.v == fc.initial_state.v);
+        CHECK(same_bits(fa, b.gradient_of_final(g_final)));
+        CHECK(same_bits(fa, c.gradient_of_final(g_final)));
         CHECK(fa.parameters.cwiseAbs().maxCoeff() == 0.0);
         CHECK(fa.initial_state.v != gb.initial_state.v);  // a different objective, not a stale λ
     };
