@@ -577,6 +577,24 @@ def limits_section(path: pathlib.Path) -> list[str]:
     return out
 
 
+def peer_loops_section(path: pathlib.Path) -> list[str]:
+    data = json.loads(path.read_text())
+    ctx = data["context"]
+    out = ["## Limits: the reference loops against a peer (`bench/peers_check.py`)", "",
+           "bench/limits' own reference loops side by side with an independent stand-alone program of",
+           "hand-written loops for the same step (`bench_native`, outside this repository: its forward loop,",
+           "its structure-of-arrays compact Jacobian and its 100-step VJP chain), so that the limits above",
+           f"are real limits: {ctx['rounds']} interleaved rounds pinned to core {ctx['core']}, the minimum of each.", "",
+           "| work | N | peer | bench/limits reference | reference / peer |", "|---|---|---|---|---|"]
+    for row in data["pairs"]:
+        n = row["traad_reference"].split("/")[1]
+        out.append(f"| {row['work']} | {n} | {fmt(row['peer_ns'])} | {fmt(row['traad_reference_ns'])} | "
+                   f"{row['traad_reference_ns'] / row['peer_ns']:.2f} |")
+    out += ["", f"Run at {ctx['date']}, commit {ctx['commit']}, load average {ctx['loadavg_start']} at the start and "
+            f"{ctx['loadavg_end']} at the end (1, 5, 15 min); a separate run from the rest of this page."]
+    return out
+
+
 def provenance(results: pathlib.Path) -> list[str]:
     """Which commit(s) the Google Benchmark programs measured, when, and the load as each started."""
     runs = []
@@ -675,6 +693,9 @@ def main() -> None:
     limits = results / "limits.json"
     if limits.exists():
         lines += [""] + limits_section(limits)
+    peers = results / "peers_check.json"
+    if peers.exists():
+        lines += [""] + peer_loops_section(peers)
     dst.write_text("\n".join(lines) + "\n")
     print(f"wrote {dst}")
 
