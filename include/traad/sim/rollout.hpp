@@ -78,7 +78,10 @@ struct RolloutGradient {
 
 /// How a `Rollout` records and what its gradients include.
 struct RolloutOptions {
-    bool parameter_gradient = true;  ///< include ∂Φ/∂θ in gradients (else zeros, and cheaper)
+    /// Include ∂Φ/∂θ in gradients; else zeros, and much cheaper: the IDM ring's gradient through
+    /// 100 steps at N = 512 takes 0.77 ms with it and 0.07 ms without (docs/benchmarks.md, "Reverse
+    /// mode through a rollout"), mostly the scalar parameter partials and ∂a/∂δ's logarithm.
+    bool parameter_gradient = true;
     bool check_collisions = true;    ///< after each step: NumericalError for a non-finite state, CollisionError for a gap <= 0
     bool store_jacobians = false;    ///< keep every J_k (and P_k) instead of recomputing them
     /// c > 0: keep every c-th state only and recompute the rest during the backward pass (file
