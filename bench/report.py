@@ -551,27 +551,25 @@ def limits_section(path: pathlib.Path) -> list[str]:
             if a is None or b is None:
                 continue
             out.append(f"| {label} | {n} | {fmt(a)} | {fmt(b)} | {b / a:.2f} | {goals.get(n, '—')} |")
+    def ratios(num: str, den: str, den_times: int = 1) -> str:
+        """num/N over den_times × den/N at N = 512 and 4096, as table cells."""
+        return " | ".join(f"{r[f'{num}/{n}'] / (den_times * r[f'{den}/{n}']):.2f}"
+                          if f"{num}/{n}" in r and f"{den}/{n}" in r else "—" for n in (512, 4096))
+
+    recomputed = "J_k recomputed (`transpose_step_in_parts`)"
     out += ["", "| traad's whole gradient (record + backward) through 100 steps / its forward rollout | N = 512 | N = 4096 |",
-            "|---|---|---|"]
-    for label, key in [("J_k stored", "traad_chain_stored"), ("J_k recomputed (`transpose_step_in_parts`)", "traad_chain_recomputed")]:
-        cells = [f"{r[f'{key}/{n}'] / r[f'traad_forward_rollout/{n}']:.2f}"
-                 if f"{key}/{n}" in r and f"traad_forward_rollout/{n}" in r else "—" for n in (512, 4096)]
-        out.append(f"| {label} | " + " | ".join(cells) + " |")
-    # The same ratio for the hand-written loops: how far below it the reference itself stays.
-    cells = [f"{r[f'limit_chain/{n}'] / (100 * r[f'limit_forward/{n}']):.2f}"
-             if f"limit_chain/{n}" in r and f"limit_forward/{n}" in r else "—" for n in (512, 4096)]
-    out.append("| the hand-written chain / 100 of its forward steps | " + " | ".join(cells) + " |")
+            "|---|---|---|",
+            f"| J_k stored | {ratios('traad_chain_stored', 'traad_forward_rollout')} |",
+            f"| {recomputed} | {ratios('traad_chain_recomputed', 'traad_forward_rollout')} |",
+            # The same ratio for the hand-written loops: how far below it the reference itself stays.
+            f"| the hand-written chain / 100 of its forward steps | {ratios('limit_chain', 'limit_forward', 100)} |"]
     # Issue 17's goal: the backward pass alone (the VJP chain) within 3x the forward rollout.
     out += ["", "| the VJP chain (backward pass alone) / the forward rollout | N = 512 | N = 4096 | goal |",
-            "|---|---|---|---|"]
-    for label, key, goal in [("traad, J_k stored", "traad_vjp_chain_stored", "—"),
-                             ("traad, J_k recomputed (`transpose_step_in_parts`)", "traad_vjp_chain_recomputed", "≤ 3")]:
-        cells = [f"{r[f'{key}/{n}'] / r[f'traad_forward_rollout/{n}']:.2f}"
-                 if f"{key}/{n}" in r and f"traad_forward_rollout/{n}" in r else "—" for n in (512, 4096)]
-        out.append(f"| {label} | " + " | ".join(cells) + f" | {goal} |")
-    cells = [f"{r[f'limit_vjp_chain/{n}'] / (100 * r[f'limit_forward/{n}']):.2f}"
-             if f"limit_vjp_chain/{n}" in r and f"limit_forward/{n}" in r else "—" for n in (512, 4096)]
-    out.append("| the hand-written chain's backward pass / 100 of its forward steps | " + " | ".join(cells) + " | — |")
+            "|---|---|---|---|",
+            f"| traad, J_k stored | {ratios('traad_vjp_chain_stored', 'traad_forward_rollout')} | — |",
+            f"| traad, {recomputed} | {ratios('traad_vjp_chain_recomputed', 'traad_forward_rollout')} | ≤ 3 |",
+            "| the hand-written chain's backward pass / 100 of its forward steps | "
+            f"{ratios('limit_vjp_chain', 'limit_forward', 100)} | — |"]
     out += ["", f"Run at {ctx.get('date', '?')}, commit {ctx.get('commit', '?')}, load average "
             f"{ctx.get('loadavg', '?')} (1, 5, 15 min); each time the minimum of 5 repetitions."]
     return out
