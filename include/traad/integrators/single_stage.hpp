@@ -334,32 +334,21 @@ public:
 
     /// λ = J(s)ᵀ w for the step from `s` at time t on a chain road, without forming J: the
     /// vector-Jacobian product of `advance_with_jacobian`'s J, in the same bits as its
-    /// `apply_transpose`, computed in one vehicle loop (a rollout's backward pass, sim/rollout.hpp).
-    /// `lead` is scratch (each vehicle's part of its leader's λ). `lambda` and `lead` must be
-    /// states other than `s`, `w` and each other.
+    /// `apply_transpose` on a ring or an open lane (up to the sign of a zero), computed in one
+    /// vehicle loop (a rollout's backward pass, sim/rollout.hpp). `lead` is scratch (each
+    /// vehicle's part of its leader's λ). `lambda` and `lead` must be states other than `s`, `w`
+    /// and each other.
     template <class Model, ChainRoad Road>
         requires(Kind == ModelKind::ode ? OdeModel<Model> : MapModel<Model>)
     void transpose_step(const Model& model, const Road& road, const TrafficState<double>& s, double t,
                         const TrafficState<double>& w, TrafficState<double>& lambda, TrafficState<double>& lead) const {
         check_transpose(model, s, w, lambda, lead, "transpose_step", "transpose_step: s");
-        const std::size_t n = s.size();
-        lambda.resize(n);
-        if (n == 0) return;
-        lead.resize(n);
-        const FrontLeader<double> front = transpose_rows(model, road, s, t, TransposedRows<false>{w}, lambda, lead);
-        double* lx = lambda.x.data();
-        double* lv = lambda.v.data();
-        const double* ax = lead.x.data();
-        const double* av = lead.v.data();
-        TRAAD_NO_LOOP_CARRIED_DEPENDENCE
-        for (std::size_t i = 0; i + 1 < n; ++i) {  // vehicle i + 1 follows vehicle i
-            lx[i] += ax[i + 1];
-            lv[i] += av[i + 1];
+        if (s.size() == 0) {
+            lambda.resize(0);
+            return;
         }
-        if (front.index >= 0) {  // the ring's seam: vehicle 0 follows front.index
-            lx[front.index] += ax[0];
-            lv[front.index] += av[0];
-        }
+        transpose_rows<false>(model, road, s, t, w, w, lambda, lead);
+        join_transposed_parts(lambda, lead);
     }
 
     /// `transpose_step` with the cotangents in two parts, as a backward pass chains them:
@@ -381,22 +370,13 @@ public:
                                   "the number of vehicles + 1 (" + std::to_string(n + 1) + ")");
         if (&own == &w_lead || &lead == &w_lead)
             throw InvalidArgument("transpose_step_in_parts: own and lead must be states other than w_lead");
-        own.resize(n);
-        lead.resize(n + 1);
         if (n == 0) {
+            own.resize(0);
+            lead.resize(1);
             lead.x[0] = lead.v[0] = 0.0;
             return;
         }
-        const FrontLeader<double> front =
-            transpose_rows(model, road, s, t, TransposedRows<true>{w_own, w_lead}, own, lead);
-        // lead_N: the part of vehicle N − 1's λ from vehicle 0 behind it across a ring's seam.
-        const bool seam_last = front.index == static_cast<int>(n) - 1;
-        lead.x[n] = seam_last ? lead.x[0] : 0.0;
-        lead.v[n] = seam_last ? lead.v[0] : 0.0;
-        if (front.index >= 0 && !seam_last) {  // any other chain road with a front leader
-            own.x[front.index] += lead.x[0];
-            own.v[front.index] += lead.v[0];
-        }
+        transpose_rows<true>(model, road, s, t, w_own, w_lead, own, lead);
     }
 
     /// λ from its two parts (`transpose_step_in_parts`): own_i += lead_{i+1}. Throws
@@ -625,15 +605,11 @@ private:
     };
     // The cotangent w of vehicle i: w_i, or with InParts w_own_i + w_lead_{i+1}
     // (`transpose_step_in_parts`); the sums in the order of StepJacobian::apply_transpose, so
-    // both give the same bits.
+    // both give the same bits. Vehicle i's own part goes to λ_i, its leader's to lead_i.
     template <bool InParts>
     struct TransposedRows {
-        const double *wx, *wv, *wlx = nullptr, *wlv = nullptr;
-        double *lambda_x = nullptr, *lambda_v = nullptr, *lead_x = nullptr, *lead_v = nullptr;
-
-        explicit TransposedRows(const TrafficState<double>& w) : wx(w.x.data()), wv(w.v.data()) {}
-        TransposedRows(const TrafficState<double>& w_own, const TrafficState<double>& w_lead)
-            : wx(w_own.x.data()), wv(w_own.v.data()), wlx(w_lead.x.data()), wlv(w_lead.v.data()) {}
+        const double *wx, *wv, *wlx, *wlv;  // wlx, wlv: read only with InParts
+        double *lambda_x, *lambda_v, *lead_x, *lead_v;
 
         void operator()(std::size_t i, const VehicleBlocks& b) const {
             double cx = wx[i], cv = wv[i];
@@ -670,22 +646,31 @@ private:
                                   ": lambda and lead must be states other than s, w and each other");
     }
 
-    // Each vehicle's own part of λ into `lambda` and its leader's part into `lead` (n >= 1, both
-    // sized by the caller); returns the front vehicle's leader.
-    template <class Model, class Road, bool InParts>
-    FrontLeader<double> transpose_rows(const Model& model, const Road& road, const TrafficState<double>& s, double t,
-                                       TransposedRows<InParts> sink, TrafficState<double>& lambda,
-                                       TrafficState<double>& lead) const {
+    // For n = s.size() >= 1, with w = w_own + shift(w_lead) (`TransposedRows`; w_lead is
+    // not read without InParts): `lambda` and `lead` sized N and N + 1, each vehicle's own part
+    // of λ into `lambda` and its leader's part into `lead`, then lead_N, the part of vehicle
+    // N − 1's λ from vehicle 0 behind it across a ring's seam (0 on an open lane), so that
+    // λ_i = lambda_i + lead_{i+1} for every i.
+    template <bool InParts, class Model, class Road>
+    void transpose_rows(const Model& model, const Road& road, const TrafficState<double>& s, double t,
+                        const TrafficState<double>& w_own, const TrafficState<double>& w_lead,
+                        TrafficState<double>& lambda, TrafficState<double>& lead) const {
         const std::size_t n = s.size();
-        sink.lambda_x = lambda.x.data();
-        sink.lambda_v = lambda.v.data();
-        sink.lead_x = lead.x.data();
-        sink.lead_v = lead.v.data();
+        lambda.resize(n);
+        lead.resize(n + 1);
+        const TransposedRows<InParts> sink{w_own.x.data(),  w_own.v.data(),  w_lead.x.data(), w_lead.v.data(),
+                                           lambda.x.data(), lambda.v.data(), lead.x.data(),   lead.v.data()};
         const FrontLeader<double> front = road.front_leader(s, t);
         detail::with_step_kernel(model, dt_, [&](const auto kernel) {
             chain_rows(kernel, n, t, dt_, s.x.data(), s.v.data(), front, sink);
         });
-        return front;
+        const bool seam_last = front.index == static_cast<int>(n) - 1;
+        lead.x[n] = seam_last ? lead.x[0] : 0.0;
+        lead.v[n] = seam_last ? lead.v[0] : 0.0;
+        if (front.index >= 0 && !seam_last) {  // any other chain road with a front leader
+            lambda.x[front.index] += lead.x[0];
+            lambda.v[front.index] += lead.v[0];
+        }
     }
 
     // The blocks of vehicles [first, last) (file comment), each handed to `sink`. Every array is

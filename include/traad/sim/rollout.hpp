@@ -218,7 +218,7 @@ public:
     RolloutGradient gradient_of_final(const TrafficState<double>& g) const {
         check_size(g, "Rollout::gradient_of_final");
         if constexpr (transposes_in_one_pass) {
-            if (!options_.store_jacobians && !options_.parameter_gradient) return backward_in_parts(g);
+            if (transposes_fused()) return backward_in_parts(g);
         }
         return backward([&](std::size_t k, const TrafficState<double>&, TrafficState<double>& lambda) {
             if (k == steps()) lambda = g;
@@ -362,15 +362,15 @@ private:
 
     // scratch_ = J_kᵀ λ, and ∂Φ/∂θ += P_kᵀ λ with parameter gradients.
     void transpose_into_scratch(std::size_t k, const TrafficState<double>& s, Eigen::VectorXd& dtheta) const {
-        const bool with_parameters = options_.parameter_gradient;
         if constexpr (transposes_in_one_pass) {
-            if (!options_.store_jacobians && !with_parameters) {
+            if (transposes_fused()) {
                 // J_k recomputed and applied in one vehicle loop, never stored: the bits of the
                 // path below (SingleStage::transpose_step).
                 integrator_.transpose_step(model_, road_, s, time(k), lambda_, scratch_, lead_scratch_);
                 return;
             }
         }
+        const bool with_parameters = options_.parameter_gradient;
         const StepRecord* J = nullptr;
         const ParameterJacobian<double>* P = nullptr;
         if (options_.store_jacobians) {
@@ -421,6 +421,10 @@ private:
         else
             integrator_.advance_with_jacobian(model_, road_, s, t, next, leaders_, J, P);
     }
+
+    // With `transposes_in_one_pass`: whether this run applies J_kᵀ without forming J_k
+    // (neither stored Jacobians nor parameter gradients asked for).
+    bool transposes_fused() const noexcept { return !options_.store_jacobians && !options_.parameter_gradient; }
 
     static constexpr bool analytic = std::is_same_v<Policy, jacobian::Analytic>;
     // The integrator applies its analytic J_kᵀ without forming J_k (a single-stage scheme on a
